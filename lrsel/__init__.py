@@ -2,6 +2,13 @@
 
 from __future__ import annotations
 
+import os
+
+# Nothing in lrsel renders with OpenGL. On a machine without a display, keep dm_control from
+# probing GLFW (which only prints a warning); set MUJOCO_GL=egl yourself to render headless.
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "disable"
+
 __version__ = "0.1.0"
 __all__ = ["load", "__version__"]
 

@@ -1,0 +1,140 @@
+"""Command line: ``lrsel list`` and ``lrsel run``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from lrsel.errors import UserError
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports usage errors in one line, exit code 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _parse_sets(pairs: list[str]) -> dict[str, str]:
+    out = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise UserError(f"--set expects key=value, got {pair!r}")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    from lrsel.agents import AGENTS
+    from lrsel.spec import load_spec, task_names
+    from lrsel.variants import EFFECTS
+
+    print("tasks:")
+    for name in task_names():
+        spec = load_spec(name)
+        print(f"  {name:<20} {spec.description} [{spec.source}]")
+        for vname, v in spec.variants.items():
+            print(f"    --variant {vname:<14} {v.description}")
+    print("agents:")
+    for name, cls in AGENTS.items():
+        print(f"  {name:<20} {cls.description}")
+        for key, p in cls.params.items():
+            print(f"    --set {key}=...  {p.doc}")
+    print("effects (variant building blocks):")
+    for name, e in EFFECTS.items():
+        print(f"  {name:<20} {e.description} ({', '.join(e.domains)})")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from lrsel.agents import agent_class
+    from lrsel.experiment import RunConfig, run_config_record, run_repetition, write_repetition
+    from lrsel.spec import load_spec
+    from lrsel.variants import resolve_variant
+
+    spec = load_spec(args.task)
+    cls = agent_class(args.agent)
+    resolve_variant(spec, args.variant)
+    if args.trials < 1 or args.reps < 1:
+        raise UserError("--trials and --reps must be at least 1")
+    params = cls.resolve_params(spec, _parse_sets(args.set))
+    config = RunConfig(
+        args.task, args.agent, params, args.variant, args.trials, args.reps, args.seed
+    )
+
+    out = (
+        Path(args.out)
+        if args.out
+        else Path("runs") / f"{args.task}_{args.agent}_{time.strftime('%Y%m%d-%H%M%S')}"
+    )
+    if out.exists() and any(out.glob("rep-*.csv")):
+        raise UserError(f"output folder {out} already holds results; choose another --out")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"cannot create output folder {out}: {exc.strerror}") from None
+
+    for rep in range(args.reps):
+        record = run_config_record(config, rep)
+        rows = run_repetition(config, rep, progress=not args.quiet)
+        write_repetition(out, config, rep, rows, record)
+        last = rows[-1]
+        print(f"rep {rep}: {len(rows)} trials, last return {last[1]:.2f}", file=sys.stderr)
+    print(out)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="lrsel",
+        description="MuJoCo tasks and agents of 'Learning Parameter Selection in Continuous RL'.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("list", help="list tasks, variants, agents and effects")
+    p.set_defaults(func=cmd_list)
+
+    p = sub.add_parser("run", help="run an agent on a task, headless, and write per-trial results")
+    p.add_argument("task", help="task name (see 'lrsel list')")
+    p.add_argument("--agent", required=True, help="agent name (see 'lrsel list')")
+    p.add_argument("--trials", type=int, default=10, help="trials per repetition (default 10)")
+    p.add_argument("--reps", type=int, default=1, help="independent repetitions (default 1)")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="run seed; repetitions derive theirs from it (default 0)",
+    )
+    p.add_argument(
+        "--variant", default="nominal", help="model/environment variant (default nominal)"
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override an agent parameter (repeatable)",
+    )
+    p.add_argument("--out", help="output folder (default runs/TASK_AGENT_TIMESTAMP)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except UserError as exc:
+        print(f"lrsel {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("lrsel: interrupted; repetitions already written are complete", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,124 @@
+"""The experiment loop: repetitions of an agent learning a task over trials."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lrsel.agents import agent_class
+from lrsel.loading import load
+from lrsel.records import package_versions, write_csv, write_json
+from lrsel.spec import load_spec
+
+CSV_COLUMNS = ("trial", "return", "discounted_return", "steps", "terminated", "success", "wall_s")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """What one run is: task, variant, agent with its resolved parameters, trials, seed."""
+
+    task: str
+    agent: str
+    params: dict[str, Any]
+    variant: str = "nominal"
+    trials: int = 10
+    reps: int = 1
+    seed: int = 0
+
+
+def repetition_seeds(seed: int, reps: int) -> list[np.random.SeedSequence]:
+    """One independent ``SeedSequence`` per repetition, derived from the run's ``seed``."""
+    return np.random.SeedSequence(seed).spawn(reps)
+
+
+def trial_success(states: np.ndarray, spec, steps_held: int) -> bool:
+    """The task's success test on a trial's state trajectory (rows: s(1)..s(T))."""
+    if spec.success is None or len(states) == 0:
+        return False
+    idx = list(spec.success.state_index)
+    tail = states[-max(1, steps_held) :, idx]
+    return bool(np.all(np.abs(tail) < spec.success.tolerance))
+
+
+def run_repetition(config: RunConfig, rep: int, progress: bool = False) -> list[tuple]:
+    """Run repetition ``rep`` of ``config``; return one CSV row per trial (``CSV_COLUMNS``)."""
+    spec = load_spec(config.task)
+    env_seq, agent_seq = repetition_seeds(config.seed, config.reps)[rep].spawn(2)
+    env = load(config.task, config.variant, seed=int(env_seq.generate_state(1)[0]))
+    agent = agent_class(config.agent)(spec, config.params, np.random.default_rng(agent_seq))
+    gamma = spec.discount
+    period = env.control_timestep()
+    steps_held = int(round(spec.success.hold_time / period)) if spec.success else 0
+    max_steps = int(round(spec.time_limit / period))
+    states = np.empty((max_steps, spec.state_dim))
+
+    trials = range(config.trials)
+    if progress:
+        from tqdm import tqdm
+
+        trials = tqdm(trials, desc=f"rep {rep}", unit="trial", leave=False)
+    rows = []
+    for trial in trials:
+        t0 = time.perf_counter()
+        ts = env.reset()
+        s = ts.observation["state"]
+        agent.begin_trial(s)
+        ret = disc_ret = 0.0
+        discount = 1.0
+        k = 0
+        while True:
+            a = agent.act(s)
+            ts = env.step(a)
+            s_next = ts.observation["state"]
+            terminal = ts.last() and ts.discount == 0.0
+            agent.observe(s, a, ts.reward, s_next, terminal)
+            ret += ts.reward
+            disc_ret += discount * ts.reward
+            discount *= gamma
+            states[k] = env.physics.state()
+            k += 1
+            s = s_next
+            if ts.last():
+                break
+        agent.end_trial()
+        success = trial_success(states[:k], spec, steps_held) and not terminal
+        rows.append(
+            (
+                trial,
+                ret,
+                disc_ret,
+                k,
+                int(terminal),
+                int(success),
+                round(time.perf_counter() - t0, 6),
+            )
+        )
+    return rows
+
+
+def run_config_record(config: RunConfig, rep: int) -> dict[str, Any]:
+    """The full resolved configuration of one repetition, for its JSON file."""
+    spec = load_spec(config.task)
+    return {
+        "task": spec.to_dict(),
+        "variant": {"name": config.variant, **spec.variants[config.variant].__dict__},
+        "agent": {"name": config.agent, "params": config.params},
+        "trials": config.trials,
+        "reps": config.reps,
+        "rep": rep,
+        "seed": config.seed,
+        "seed_derivation": "numpy SeedSequence(seed).spawn(reps)[rep].spawn(2) -> (environment, agent)",
+        "versions": package_versions(),
+        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+
+
+def write_repetition(
+    out: Path, config: RunConfig, rep: int, rows: list[tuple], record: dict
+) -> None:
+    write_csv(out / f"rep-{rep:03d}.csv", CSV_COLUMNS, rows)
+    write_json(out / f"rep-{rep:03d}.json", record)

@@ -1,0 +1,46 @@
+"""``load``: task spec + MJCF + variant → dm_control ``control.Environment``."""
+
+from __future__ import annotations
+
+import mujoco
+from dm_control.mujoco import wrapper
+from dm_control.rl import control
+
+from lrsel.domains import PHYSICS
+from lrsel.domains.task import SpecTask
+from lrsel.errors import UserError
+from lrsel.spec import TaskSpec, load_spec
+from lrsel.variants import resolve_variant
+
+
+def compile_model(task: TaskSpec, variant: str = "nominal") -> mujoco.MjModel:
+    """The task's MJCF compiled through ``mujoco.MjSpec`` with the variant's model edits."""
+    spec = mujoco.MjSpec.from_file(str(task.model))
+    resolve_variant(task, variant).edit(spec)
+    return spec.compile()
+
+
+def load(task: str, variant: str = "nominal", seed=None) -> control.Environment:
+    """Build the dm_control environment of ``task`` under ``variant``.
+
+    ``seed`` seeds the task's random state (used by stochastic variants); the nominal tasks
+    are deterministic.
+    """
+    spec = load_spec(task)
+    resolved = resolve_variant(spec, variant)
+    mj_spec = mujoco.MjSpec.from_file(str(spec.model))
+    resolved.edit(mj_spec)
+    physics = PHYSICS[spec.domain].from_model(wrapper.MjModel(mj_spec.compile()))
+    period = resolved.env_options.get("control_period", spec.control_period)
+    steps = period / physics.model.opt.timestep
+    if abs(steps - round(steps)) > 1e-8 * steps:
+        raise UserError(
+            f"control period {period} s is not a multiple of the {physics.model.opt.timestep} s time step"
+        )
+    return control.Environment(
+        physics,
+        SpecTask(spec, random=seed),
+        time_limit=spec.time_limit,
+        control_timestep=period,
+        flat_observation=False,
+    )

@@ -1,0 +1,70 @@
+"""Reward functions that agents may use (VGBP needs R and its action gradient, eq. 6-28)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lrsel.spec import TaskSpec, Termination
+
+
+def wrap_angle(x: np.ndarray | float) -> np.ndarray | float:
+    """Wrap an angle in rad to [−π, π)."""
+    return (x + np.pi) % (2.0 * np.pi) - np.pi
+
+
+class QuadraticReward:
+    """r(k+1) = −s(k+1)ᵀ Q s(k+1) − a(k)ᵀ P a(k)  (eqs. 4-12, 6-38), Q and P diagonal.
+
+    Periodic state components are wrapped to [−π, π) before the penalty. If the task has a
+    ``termination`` range, a next state outside it earns ``termination.reward`` instead.
+    Works on one transition (s of shape (n,), a of shape (m,)) or a batch (leading axis).
+    """
+
+    def __init__(
+        self,
+        Q: np.ndarray,
+        P: np.ndarray,
+        periodic: np.ndarray,
+        termination: Termination | None = None,
+    ) -> None:
+        self.Q = np.asarray(Q, dtype=float)
+        self.P = np.asarray(P, dtype=float)
+        self.periodic = np.asarray(periodic, dtype=bool)
+        self.termination = termination
+
+    @classmethod
+    def from_spec(cls, spec: TaskSpec) -> QuadraticReward:
+        return cls(spec.reward_Q, spec.reward_P, spec.periodic, spec.termination)
+
+    def wrap(self, s: np.ndarray) -> np.ndarray:
+        """``s`` with its periodic components wrapped to [−π, π)."""
+        if not self.periodic.any():
+            return s
+        s = np.array(s, dtype=float)
+        s[..., self.periodic] = wrap_angle(s[..., self.periodic])
+        return s
+
+    def is_terminal(self, s_next: np.ndarray) -> np.ndarray | bool:
+        """True where ``s_next`` has left the termination range (never, without one)."""
+        t = self.termination
+        if t is None:
+            return np.zeros(np.shape(s_next)[:-1], dtype=bool) if np.ndim(s_next) > 1 else False
+        x = np.asarray(s_next)[..., list(t.state_index)]
+        return np.any((x <= t.low) | (x >= t.high), axis=-1)
+
+    def __call__(self, s: np.ndarray, a: np.ndarray, s_next: np.ndarray) -> np.ndarray | float:
+        """The reward of the transition (s, a, s'); s is unused by this form."""
+        x = self.wrap(np.asarray(s_next, dtype=float))
+        a = np.asarray(a, dtype=float)
+        r = -np.sum(self.Q * x * x, axis=-1) - np.sum(self.P * a * a, axis=-1)
+        if self.termination is None:
+            return r
+        return np.where(self.is_terminal(s_next), self.termination.reward, r)
+
+    def action_gradient(self, s: np.ndarray, a: np.ndarray, s_next: np.ndarray) -> np.ndarray:
+        """∂r/∂a at fixed s' = −2 P a (the action penalty's gradient)."""
+        return -2.0 * self.P * np.asarray(a, dtype=float)
+
+    def state_gradient(self, s_next: np.ndarray) -> np.ndarray:
+        """∂r/∂s' = −2 Q s' (wrapped), away from the termination boundary."""
+        return -2.0 * self.Q * self.wrap(np.asarray(s_next, dtype=float))
