@@ -111,7 +111,7 @@ def run_config_record(config: RunConfig, rep: int) -> dict[str, Any]:
         "reps": config.reps,
         "rep": rep,
         "seed": config.seed,
-        "seed_derivation": "numpy SeedSequence(seed).spawn(reps)[rep].spawn(2) -> (environment, agent)",
+        "seed_derivation": "SeedSequence(seed).spawn(reps)[rep].spawn(2) -> (environment, agent)",
         "versions": package_versions(),
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }

@@ -10,13 +10,13 @@ from lrsel.domains import PHYSICS
 from lrsel.domains.task import SpecTask
 from lrsel.errors import UserError
 from lrsel.spec import TaskSpec, load_spec
-from lrsel.variants import resolve_variant
+from lrsel.variants import ResolvedVariant, resolve_variant
 
 
-def compile_model(task: TaskSpec, variant: str = "nominal") -> mujoco.MjModel:
+def compile_model(task: TaskSpec, variant: ResolvedVariant) -> mujoco.MjModel:
     """The task's MJCF compiled through ``mujoco.MjSpec`` with the variant's model edits."""
     spec = mujoco.MjSpec.from_file(str(task.model))
-    resolve_variant(task, variant).edit(spec)
+    variant.edit(spec)
     return spec.compile()
 
 
@@ -28,14 +28,13 @@ def load(task: str, variant: str = "nominal", seed=None) -> control.Environment:
     """
     spec = load_spec(task)
     resolved = resolve_variant(spec, variant)
-    mj_spec = mujoco.MjSpec.from_file(str(spec.model))
-    resolved.edit(mj_spec)
-    physics = PHYSICS[spec.domain].from_model(wrapper.MjModel(mj_spec.compile()))
+    physics = PHYSICS[spec.domain].from_model(wrapper.MjModel(compile_model(spec, resolved)))
     period = resolved.env_options.get("control_period", spec.control_period)
     steps = period / physics.model.opt.timestep
     if abs(steps - round(steps)) > 1e-8 * steps:
         raise UserError(
-            f"control period {period} s is not a multiple of the {physics.model.opt.timestep} s time step"
+            f"control period {period} s is not a multiple of the "
+            f"{physics.model.opt.timestep} s time step"
         )
     return control.Environment(
         physics,

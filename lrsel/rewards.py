@@ -31,6 +31,7 @@ class QuadraticReward:
         self.P = np.asarray(P, dtype=float)
         self.periodic = np.asarray(periodic, dtype=bool)
         self.termination = termination
+        self._term_index = list(termination.state_index) if termination else []
 
     @classmethod
     def from_spec(cls, spec: TaskSpec) -> QuadraticReward:
@@ -49,7 +50,7 @@ class QuadraticReward:
         t = self.termination
         if t is None:
             return np.zeros(np.shape(s_next)[:-1], dtype=bool) if np.ndim(s_next) > 1 else False
-        x = np.asarray(s_next)[..., list(t.state_index)]
+        x = np.asarray(s_next)[..., self._term_index]
         return np.any((x <= t.low) | (x >= t.high), axis=-1)
 
     def __call__(self, s: np.ndarray, a: np.ndarray, s_next: np.ndarray) -> np.ndarray | float:
@@ -60,6 +61,15 @@ class QuadraticReward:
         if self.termination is None:
             return r
         return np.where(self.is_terminal(s_next), self.termination.reward, r)
+
+    def of_wrapped(self, x_next: np.ndarray, a: np.ndarray) -> float:
+        """Fast path for one step: ``x_next`` already wrapped, shape (n,); ``a`` shape (m,)."""
+        t = self.termination
+        if t is not None:
+            x = x_next[self._term_index]
+            if x.min() <= t.low or x.max() >= t.high:
+                return t.reward
+        return float(-(x_next * x_next) @ self.Q - (a * a) @ self.P)
 
     def action_gradient(self, s: np.ndarray, a: np.ndarray, s_next: np.ndarray) -> np.ndarray:
         """∂r/∂a at fixed s' = −2 P a (the action penalty's gradient)."""

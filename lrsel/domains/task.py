@@ -21,7 +21,8 @@ class SpecTask(base.Task):
       it reaches the actuators, and the clipped action is what the reward penalises.
     * Observation: ``{"state": s}`` with s the task state (periodic components wrapped)
       saturated to ± ``spec.observation_limit``.
-    * Reward: ``QuadraticReward`` of the true next state (not the saturated observation).
+    * Reward: ``QuadraticReward`` of the true next state (not the saturated observation),
+      read once per step in ``after_step``.
     * Termination: leaving the spec's termination range ends the trial with discount 0.
     """
 
@@ -33,6 +34,8 @@ class SpecTask(base.Task):
         self._action = np.zeros(spec.action_dim)
         self._low, self._high = spec.action_low, spec.action_high
         self._obs_limit = spec.observation_limit
+        self._saturate = bool(np.isfinite(spec.observation_limit).any())
+        self._state = np.zeros(spec.state_dim)
         self._action_spec = specs.BoundedArray(
             (spec.action_dim,), float, spec.action_low, spec.action_high, name="action"
         )
@@ -45,18 +48,22 @@ class SpecTask(base.Task):
         physics.set_state(starts[self.trial_index % len(starts)])
         self.trial_index += 1
         self._action[:] = 0.0
-        super().initialize_episode(physics)
+        super().initialize_episode(physics)  # calls after_step, which reads the state
 
     def before_step(self, action, physics) -> None:
         a = np.asarray(action, dtype=float)
-        if a.shape != self._action.shape and a.size == self._action.size:
-            a = a.reshape(self._action.shape)
         if a.shape != self._action.shape:
-            raise ValueError(f"action must have shape {self._action.shape}, got {np.shape(action)}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite, got {a.tolist()}")
+            if a.size != self._action.size:
+                raise ValueError(f"action must have shape {self._action.shape}, got {np.shape(action)}")
+            a = a.reshape(self._action.shape)
         np.clip(a, self._low, self._high, out=self._action)
+        if not np.isfinite(self._action.sum()):
+            raise ValueError(f"action must be finite, got {a.tolist()}")
         physics.set_control(self._action)
+
+    def after_step(self, physics) -> None:
+        self._state = physics.state()
+        super().after_step(physics)
 
     @property
     def applied_action(self) -> np.ndarray:
@@ -65,13 +72,12 @@ class SpecTask(base.Task):
 
     def get_observation(self, physics) -> collections.OrderedDict:
         s = physics.state()
-        np.clip(s, -self._obs_limit, self._obs_limit, out=s)
+        if self._saturate:
+            np.clip(s, -self._obs_limit, self._obs_limit, out=s)
         return collections.OrderedDict(state=s)
 
     def get_reward(self, physics) -> float:
-        return float(self.reward_function(None, self._action, physics.state()))
+        return self.reward_function.of_wrapped(self._state, self._action)
 
     def get_termination(self, physics) -> float | None:
-        if self.reward_function.is_terminal(physics.state()):
-            return 0.0
-        return None
+        return 0.0 if self.reward_function.is_terminal(self._state) else None

@@ -1,0 +1,131 @@
+"""The ``lrsel`` command as a user runs it: real processes, real files."""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+
+def lrsel(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "lrsel.cli", *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        env={**os.environ, "MUJOCO_GL": "disable"},
+        timeout=300,
+    )
+
+
+def rows_without_wall_time(path: Path) -> list[list[str]]:
+    with open(path) as f:
+        rows = list(csv.reader(f))
+    wall = rows[0].index("wall_s")
+    return [r[:wall] + r[wall + 1 :] for r in rows]
+
+
+def test_same_seed_gives_identical_csvs(tmp_path):
+    for name in ("a", "b"):
+        out = lrsel(
+            "run",
+            "pendulum-swingup",
+            "--agent",
+            "random",
+            "--trials",
+            "3",
+            "--reps",
+            "2",
+            "--seed",
+            "7",
+            "--out",
+            str(tmp_path / name),
+            "--quiet",
+            cwd=tmp_path,
+        )
+        assert out.returncode == 0, out.stderr
+    for rep in ("rep-000.csv", "rep-001.csv"):
+        a, b = (
+            rows_without_wall_time(tmp_path / "a" / rep),
+            rows_without_wall_time(tmp_path / "b" / rep),
+        )
+        assert a == b
+    header = a[0]
+    assert header == ["trial", "return", "discounted_return", "steps", "terminated", "success"]
+    # Different repetitions are different random streams.
+    assert rows_without_wall_time(tmp_path / "a" / "rep-000.csv") != rows_without_wall_time(
+        tmp_path / "a" / "rep-001.csv"
+    )
+
+
+def test_run_writes_resolved_configuration(tmp_path):
+    out = lrsel(
+        "run",
+        "arm-regulator",
+        "--agent",
+        "zero",
+        "--trials",
+        "4",
+        "--out",
+        "r",
+        "--quiet",
+        cwd=tmp_path,
+    )
+    assert out.returncode == 0, out.stderr
+    config = json.loads((tmp_path / "r" / "rep-000.json").read_text())
+    assert config["task"]["name"] == "arm-regulator"
+    assert config["task"]["reward_Q"] == [200.0, 1.0, 50.0, 1.0]
+    assert config["variant"]["name"] == "nominal"
+    assert config["agent"] == {"name": "zero", "params": {}}
+    assert config["seed"] == 0
+    assert {"mujoco", "dm-control", "numpy", "python"} <= set(config["versions"])
+    with open(tmp_path / "r" / "rep-000.csv") as f:
+        rows = list(csv.DictReader(f))
+    # The zero policy leaves the arm in its corners: 200 steps of −(200+50) − per step each.
+    assert [int(r["steps"]) for r in rows] == [200] * 4
+    assert float(rows[0]["return"]) == pytest.approx(-200 * 250.0)
+
+
+def test_refuses_to_overwrite_results(tmp_path):
+    args = ("run", "pendulum-swingup", "--agent", "zero", "--trials", "1", "--out", "r", "--quiet")
+    assert lrsel(*args, cwd=tmp_path).returncode == 0
+    before = (tmp_path / "r" / "rep-000.csv").read_text()
+    again = lrsel(*args, cwd=tmp_path)
+    assert again.returncode == 2 and "already holds results" in again.stderr
+    assert (tmp_path / "r" / "rep-000.csv").read_text() == before
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (
+            ("run", "nosuchtask", "--agent", "random"),
+            "unknown task 'nosuchtask'; accepted: arm-regulator, pendulum-swingup",
+        ),
+        (
+            ("run", "pendulum-swingup", "--agent", "nosuchagent"),
+            "unknown agent 'nosuchagent'; accepted: random, zero",
+        ),
+        (("run", "pendulum-swingup", "--agent", "zero", "--variant", "bogus"), "accepted: nominal"),
+        (("run", "pendulum-swingup", "--agent", "zero", "--set", "sigma=1"), "valid keys"),
+        (("run", "pendulum-swingup", "--agent", "zero", "--trials", "0"), "at least 1"),
+        (("run", "pendulum-swingup"), "--agent"),
+    ],
+)
+def test_user_errors_are_one_line_with_exit_code_2(tmp_path, args, message):
+    out = lrsel(*args, cwd=tmp_path)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], out.stderr
+    assert "Traceback" not in out.stderr
+    assert not (tmp_path / "runs").exists()
+
+
+def test_list_shows_tasks_variants_and_agents(tmp_path):
+    out = lrsel("list", cwd=tmp_path)
+    assert out.returncode == 0
+    for word in ("pendulum-swingup", "arm-regulator", "ideal", "zero", "random"):
+        assert word in out.stdout
