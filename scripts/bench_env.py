@@ -46,8 +46,15 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=3000, help="control steps per measurement")
     parser.add_argument("--repeats", type=int, default=3, help="best of this many measurements")
     args = parser.parse_args()
-    cases = [("pendulum-swingup", "nominal"), ("arm-regulator", "nominal"), ("arm-regulator", "ideal")]
-    print(f"{'task':<18} {'variant':<8} {'substeps':>8} {'env steps/s':>12} {'mj_step steps/s':>16} {'ratio':>6}")
+    cases = [
+        ("pendulum-swingup", "nominal"),
+        ("arm-regulator", "nominal"),
+        ("arm-regulator", "ideal"),
+    ]
+    print(
+        f"{'task':<18} {'variant':<8} {'substeps':>8} {'env steps/s':>12}"
+        f" {'mj_step steps/s':>16} {'ratio':>6}"
+    )
     for task, variant in cases:
         env = lrsel.load(task, variant)
         sub = int(round(env.control_timestep() / env.physics.model.opt.timestep))

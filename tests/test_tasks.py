@@ -85,14 +85,16 @@ def test_arm_corner_starts_cycle_in_blocks_of_four():
 def test_arm_leaving_range_terminates_with_terminal_reward():
     env = lrsel.load("arm-regulator")
     env.reset()  # starts at (1, 0, 1, 0); full positive torque pushes both links out
-    for k in range(200):
+    steps = 0
+    while True:
         ts = env.step([0.1, 0.1])
+        steps += 1
         if ts.last():
             break
-    assert ts.last() and ts.discount == 0.0
+    assert ts.discount == 0.0
     assert ts.reward == -4.0e4
     assert np.abs(env.physics.joint_angles()).max() >= 1.2
-    assert k < 199
+    assert steps < 200
 
 
 def test_arm_control_period_is_50_ms_and_trials_200_steps():

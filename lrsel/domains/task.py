@@ -54,7 +54,8 @@ class SpecTask(base.Task):
         a = np.asarray(action, dtype=float)
         if a.shape != self._action.shape:
             if a.size != self._action.size:
-                raise ValueError(f"action must have shape {self._action.shape}, got {np.shape(action)}")
+                shape = np.shape(action)
+                raise ValueError(f"action must have shape {self._action.shape}, got {shape}")
             a = a.reshape(self._action.shape)
         np.clip(a, self._low, self._high, out=self._action)
         if not np.isfinite(self._action.sum()):
