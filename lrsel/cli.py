@@ -51,7 +51,7 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from lrsel.agents import agent_class
-    from lrsel.experiment import RunConfig, run_config_record, run_repetition, write_repetition
+    from lrsel.experiment import RunConfig, run_experiment
     from lrsel.spec import load_spec
     from lrsel.variants import resolve_variant
 
@@ -77,13 +77,30 @@ def cmd_run(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise UserError(f"cannot create output folder {out}: {exc.strerror}") from None
 
-    for rep in range(args.reps):
-        record = run_config_record(config, rep)
-        rows = run_repetition(config, rep, progress=not args.quiet)
-        write_repetition(out, config, rep, rows, record)
-        last = rows[-1]
-        print(f"rep {rep}: {len(rows)} trials, last return {last[1]:.2f}", file=sys.stderr)
+    if args.workers is not None and args.workers < 1:
+        raise UserError("--workers must be at least 1")
+    summary = run_experiment(config, out, workers=args.workers, progress=not args.quiet)
+    lo, hi = summary["final_return_ci95"]
+    print(
+        f"final return {summary['final_return']:.1f} (95% CI {lo:.1f} .. {hi:.1f}), "
+        f"90% of learning after {summary['trials_to_90pct']} trials "
+        f"({summary['interaction_s_to_90pct']:.0f} s), "
+        f"success {100 * summary['final_success_rate']:.0f}%",
+        file=sys.stderr,
+    )
     print(out)
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from lrsel.plotting import plot_runs
+
+    for d in args.runs:
+        if not Path(d).is_dir() or not any(Path(d).glob("rep-*.csv")):
+            raise UserError(f"{d} is not a run folder (no rep-*.csv files)")
+    if args.labels and len(args.labels) != len(args.runs):
+        raise UserError(f"--labels needs {len(args.runs)} names, got {len(args.labels)}")
+    print(plot_runs(args.runs, Path(args.out), args.labels, args.title))
     return 0
 
 
@@ -118,9 +135,17 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override an agent parameter (repeatable)",
     )
+    p.add_argument("--workers", type=int, help="worker processes (default: all cores)")
     p.add_argument("--out", help="output folder (default runs/TASK_AGENT_TIMESTAMP)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("plot", help="learning curves of one or more runs with 95% confidence bands")
+    p.add_argument("runs", nargs="+", help="run folders written by 'lrsel run'")
+    p.add_argument("--out", required=True, help="figure file (.png, .pdf, .svg)")
+    p.add_argument("--labels", nargs="+", help="legend entries, one per run")
+    p.add_argument("--title", default="", help="figure title")
+    p.set_defaults(func=cmd_plot)
     return parser
 
 

@@ -10,9 +10,11 @@ from typing import Any
 import numpy as np
 
 from lrsel.agents import agent_class
+from lrsel.analysis import AGGREGATE_COLUMNS, aggregate, learning_summary, read_repetitions
 from lrsel.loading import load
 from lrsel.records import package_versions, write_csv, write_json
 from lrsel.spec import load_spec
+from lrsel.variants import resolve_variant
 
 CSV_COLUMNS = ("trial", "return", "discounted_return", "steps", "terminated", "success", "wall_s")
 
@@ -44,8 +46,11 @@ def trial_success(states: np.ndarray, spec, steps_held: int) -> bool:
     return bool(np.all(np.abs(tail) < spec.success.tolerance))
 
 
-def run_repetition(config: RunConfig, rep: int, progress: bool = False) -> list[tuple]:
-    """Run repetition ``rep`` of ``config``; return one CSV row per trial (``CSV_COLUMNS``)."""
+def run_repetition(config: RunConfig, rep: int, on_trial=None) -> list[tuple]:
+    """Run repetition ``rep`` of ``config``; return one CSV row per trial (``CSV_COLUMNS``).
+
+    ``on_trial()`` is called after every trial (progress reporting).
+    """
     spec = load_spec(config.task)
     env_seq, agent_seq = repetition_seeds(config.seed, config.reps)[rep].spawn(2)
     env = load(config.task, config.variant, seed=int(env_seq.generate_state(1)[0]))
@@ -56,13 +61,8 @@ def run_repetition(config: RunConfig, rep: int, progress: bool = False) -> list[
     max_steps = int(round(spec.time_limit / period))
     states = np.empty((max_steps, spec.state_dim))
 
-    trials = range(config.trials)
-    if progress:
-        from tqdm import tqdm
-
-        trials = tqdm(trials, desc=f"rep {rep}", unit="trial", leave=False)
     rows = []
-    for trial in trials:
+    for trial in range(config.trials):
         t0 = time.perf_counter()
         ts = env.reset()
         s = ts.observation["state"]
@@ -86,18 +86,88 @@ def run_repetition(config: RunConfig, rep: int, progress: bool = False) -> list[
                 break
         agent.end_trial()
         success = trial_success(states[:k], spec, steps_held) and not terminal
-        rows.append(
-            (
-                trial,
-                ret,
-                disc_ret,
-                k,
-                int(terminal),
-                int(success),
-                round(time.perf_counter() - t0, 6),
-            )
-        )
+        wall = round(time.perf_counter() - t0, 6)
+        rows.append((trial, ret, disc_ret, k, int(terminal), int(success), wall))
+        if on_trial is not None:
+            on_trial()
     return rows
+
+
+_progress_queue = None
+
+
+def _init_worker(queue) -> None:
+    global _progress_queue
+    _progress_queue = queue
+
+
+def _worker(config: RunConfig, rep: int) -> tuple[int, list[tuple], dict]:
+    record = run_config_record(config, rep)
+    queue = _progress_queue
+    rows = run_repetition(config, rep, on_trial=None if queue is None else lambda: queue.put(1))
+    return rep, rows, record
+
+
+# Repetitions always run in worker processes with single-threaded BLAS, so that a result does
+# not depend on the number of workers (threaded BLAS may round differently).
+_WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def run_experiment(
+    config: RunConfig, out: Path, workers: int | None = None, progress: bool = True
+) -> dict[str, Any]:
+    """Run all repetitions in ``workers`` processes (default: all cores), writing each
+    repetition's CSV and JSON as soon as it finishes, then ``aggregate.csv`` and
+    ``summary.json``. Returns the summary."""
+    import multiprocessing as mp
+    import os
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    workers = max(1, min(workers or os.cpu_count() or 1, config.reps))
+    os.environ.update(_WORKER_ENV)
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue() if progress else None
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=config.trials * config.reps, unit="trial", desc=config.agent)
+    with ProcessPoolExecutor(
+        workers, mp_context=ctx, initializer=_init_worker, initargs=(queue,)
+    ) as pool:
+        pending = {pool.submit(_worker, config, rep) for rep in range(config.reps)}
+        while pending:
+            done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            if bar is not None:
+                while not queue.empty():
+                    bar.update(queue.get_nowait())
+            for future in done:
+                rep, rows, record = future.result()
+                write_repetition(out, config, rep, rows, record)
+    if bar is not None:
+        bar.close()
+    return write_summary(out, config)
+
+
+def write_summary(out: Path, config: RunConfig) -> dict[str, Any]:
+    """Aggregate the run's repetitions into ``aggregate.csv`` and ``summary.json``."""
+    spec = load_spec(config.task)
+    period = spec.control_period * 1.0
+    variant_period = resolve_variant(spec, config.variant).env_options.get("control_period")
+    period = variant_period or period
+    reps = read_repetitions(out)
+    write_csv(out / "aggregate.csv", AGGREGATE_COLUMNS, aggregate(reps, period))
+    summary = {
+        "task": config.task,
+        "variant": config.variant,
+        "agent": config.agent,
+        "params": config.params,
+        "seed": config.seed,
+        "control_period_s": period,
+        **learning_summary(reps, period),
+    }
+    write_json(out / "summary.json", summary)
+    return summary
 
 
 def run_config_record(config: RunConfig, rep: int) -> dict[str, Any]:

@@ -1,0 +1,92 @@
+"""Aggregating repetitions: per-trial means with t confidence intervals, and learning figures."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+AGGREGATE_COLUMNS = (
+    "trial", "mean", "ci95_low", "ci95_high", "min", "max",
+    "discounted_mean", "success_rate", "mean_steps", "interaction_s",
+)  # fmt: skip
+
+
+def read_repetitions(run_dir: Path) -> dict[str, np.ndarray]:
+    """Stack the per-repetition CSVs of a run: each column as an array (reps, trials)."""
+    files = sorted(Path(run_dir).glob("rep-*.csv"))
+    if not files:
+        raise FileNotFoundError(f"no rep-*.csv files in {run_dir}")
+    columns: dict[str, list[list[float]]] = {}
+    for path in files:
+        with open(path) as f:
+            rows = list(csv.DictReader(f))
+        for key in rows[0]:
+            columns.setdefault(key, []).append([float(r[key]) for r in rows])
+    n = min(len(v) for v in columns["trial"])
+    return {k: np.array([row[:n] for row in v]) for k, v in columns.items()}
+
+
+def mean_ci(x: np.ndarray, level: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean over axis 0 and the ``level`` confidence interval of the mean (Student t).
+
+    With a single repetition the interval is undefined (NaN).
+    """
+    x = np.asarray(x, dtype=float)
+    mean = x.mean(axis=0)
+    n = x.shape[0]
+    if n < 2:
+        nan = np.full_like(mean, np.nan)
+        return mean, nan, nan
+    half = stats.t.ppf(0.5 + level / 2, n - 1) * x.std(axis=0, ddof=1) / np.sqrt(n)
+    return mean, mean - half, mean + half
+
+
+def aggregate(reps: dict[str, np.ndarray], control_period: float) -> list[tuple]:
+    """Rows of ``AGGREGATE_COLUMNS``, one per trial."""
+    ret = reps["return"]
+    mean, lo, hi = mean_ci(ret)
+    steps = reps["steps"].mean(axis=0)
+    interaction = np.cumsum(steps) * control_period
+    cols = (
+        reps["trial"][0].astype(int), mean, lo, hi, ret.min(axis=0), ret.max(axis=0),
+        reps["discounted_return"].mean(axis=0), reps["success"].mean(axis=0), steps, interaction,
+    )  # fmt: skip
+    return [tuple(c[i].item() for c in cols) for i in range(ret.shape[1])]
+
+
+def learning_summary(reps: dict[str, np.ndarray], control_period: float) -> dict[str, Any]:
+    """Final return, learning speed and success of a run (issue 4's summary figures).
+
+    * final return: mean over repetitions and over the last 10 % of trials (at least one);
+    * ``trials_to_90pct``: the first trial (1-based) at which the mean curve has come 90 % of
+      the way from its first-trial value to the final return, and the mean interaction time
+      (s) up to and including that trial;
+    * success rate over the final 10 % of trials.
+    """
+    ret = reps["return"]
+    n_trials = ret.shape[1]
+    tail = max(1, int(round(0.1 * n_trials)))
+    curve = ret.mean(axis=0)
+    final = float(curve[-tail:].mean())
+    first = float(curve[0])
+    target = first + 0.9 * (final - first)
+    reached = curve >= target if final >= first else curve <= target
+    k = int(np.argmax(reached)) if reached.any() else n_trials - 1
+    steps = reps["steps"].mean(axis=0)
+    _, lo, hi = mean_ci(ret[:, -tail:].mean(axis=1, keepdims=True))
+    return {
+        "reps": int(ret.shape[0]),
+        "trials": int(n_trials),
+        "final_return": final,
+        "final_return_ci95": [float(lo[0]), float(hi[0])],
+        "final_trials": tail,
+        "first_trial_return": first,
+        "trials_to_90pct": k + 1,
+        "interaction_s_to_90pct": float(np.sum(steps[: k + 1]) * control_period),
+        "final_success_rate": float(reps["success"][:, -tail:].mean()),
+        "total_interaction_s": float(np.sum(steps) * control_period),
+    }
