@@ -1,0 +1,71 @@
+"""The learned process model of VGBP and MLAC: s' = β_s s + β_a a + β_b by LLR (eq. 6-29)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from lrsel.llr import LocalLinearModel, Replacement
+from lrsel.rewards import wrap_angle
+
+
+class ProcessModel:
+    """Local linear model of one control step, learned from observed transitions.
+
+    The memory stores inputs [s; a] and, as outputs, the state *increments* s' − s with
+    periodic components wrapped. Deviation from the thesis (which stores s'): a pendulum
+    sample that crosses θ = ±π would otherwise put a 2π jump into the neighbours' fit; the
+    increment is smooth across the wrap and gives the same β_a = ∂s'/∂a. Distances along
+    periodic state components are wrapped too.
+
+    ``scaling`` is diag(W) over [s; a] (Tables 6-2 and 6-4).
+    """
+
+    def __init__(
+        self,
+        state_dim: int,
+        action_dim: int,
+        capacity: int,
+        k: int,
+        scaling: Sequence[float],
+        periodic: Sequence[bool],
+        replacement: Replacement = "redundancy",
+    ) -> None:
+        self.n, self.m = state_dim, action_dim
+        self.periodic = np.asarray(periodic, dtype=bool)
+        periods = [2 * np.pi if p else None for p in self.periodic] + [None] * action_dim
+        self.llr = LocalLinearModel(
+            state_dim + action_dim,
+            state_dim,
+            capacity,
+            k,
+            scaling=scaling,
+            input_blocks=(state_dim, action_dim),
+            replacement=replacement,
+            periods=periods,
+        )
+        self._x = np.empty(state_dim + action_dim)
+
+    def increment(self, s: np.ndarray, s_next: np.ndarray) -> np.ndarray:
+        d = s_next - s
+        if self.periodic.any():
+            d[self.periodic] = wrap_angle(d[self.periodic])
+        return d
+
+    def add(self, s: np.ndarray, a: np.ndarray, s_next: np.ndarray) -> None:
+        """Store the transition (s, a) → s'."""
+        self._x[: self.n], self._x[self.n :] = s, a
+        self.llr.add(self._x, self.increment(s, s_next))
+
+    def local(self, s: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(β_s, β_a, β_b) of s' = β_s s + β_a a + β_b fitted around (s, a), eq. 6-29.
+
+        ``β_s`` is (n, n), ``β_a`` (n, m) — the ∂s'/∂a that VGBP needs —, ``β_b`` (n,).
+        """
+        self._x[: self.n], self._x[self.n :] = s, a
+        d_s, d_a, d_b = self.llr.query(self._x).blocks
+        return d_s + np.eye(self.n), d_a, d_b
+
+    def __len__(self) -> int:
+        return len(self.llr)
