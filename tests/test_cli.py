@@ -107,12 +107,18 @@ def test_refuses_to_overwrite_results(tmp_path):
         ),
         (
             ("run", "pendulum-swingup", "--agent", "nosuchagent"),
-            "unknown agent 'nosuchagent'; accepted: random, zero",
+            "unknown agent 'nosuchagent'; accepted: random, vgbp-llr, vgbp-lstd, vgbp-td, zero",
         ),
         (("run", "pendulum-swingup", "--agent", "zero", "--variant", "bogus"), "accepted: nominal"),
         (("run", "pendulum-swingup", "--agent", "zero", "--set", "sigma=1"), "valid keys"),
         (("run", "pendulum-swingup", "--agent", "zero", "--trials", "0"), "at least 1"),
         (("run", "pendulum-swingup"), "--agent"),
+        (("run", "pendulum-swingup", "--agent", "vgbp-lstd", "--set", "nosuch=1"), "valid keys: "),
+        (
+            ("run", "pendulum-swingup", "--agent", "vgbp-lstd", "--set", "q=abc"),
+            "q='abc': expected a float",
+        ),
+        (("run", "pendulum-swingup", "--agent", "vgbp-lstd", "--set", "q"), "key=value"),
     ],
 )
 def test_user_errors_are_one_line_with_exit_code_2(tmp_path, args, message):
@@ -129,3 +135,30 @@ def test_list_shows_tasks_variants_and_agents(tmp_path):
     assert out.returncode == 0
     for word in ("pendulum-swingup", "arm-regulator", "ideal", "zero", "random"):
         assert word in out.stdout
+
+
+def test_number_of_workers_does_not_change_results(tmp_path):
+    common = ("run", "pendulum-swingup", "--agent", "vgbp-lstd", "--trials", "3", "--reps", "4",
+              "--seed", "11", "--quiet")  # fmt: skip
+    for workers in ("1", "2"):
+        out = lrsel(*common, "--workers", workers, "--out", f"w{workers}", cwd=tmp_path)
+        assert out.returncode == 0, out.stderr
+    for rep in range(4):
+        name = f"rep-{rep:03d}.csv"
+        assert rows_without_wall_time(tmp_path / "w1" / name) == rows_without_wall_time(
+            tmp_path / "w2" / name
+        )
+    summary = json.loads((tmp_path / "w1" / "summary.json").read_text())
+    assert summary["reps"] == 4 and summary["trials"] == 3
+
+
+def test_plot_draws_several_runs(tmp_path):
+    for name in ("a", "b"):
+        args = ("run", "pendulum-swingup", "--agent", "random", "--trials", "4", "--reps", "2")
+        assert lrsel(*args, "--seed", name == "a" and "1" or "2", "--out", name, "--quiet",
+                     cwd=tmp_path).returncode == 0  # fmt: skip
+    out = lrsel("plot", "a", "b", "--out", "fig.png", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "fig.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    bad = lrsel("plot", "nowhere", "--out", "fig2.png", cwd=tmp_path)
+    assert bad.returncode == 2 and "not a run folder" in bad.stderr

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 
-from lrsel.llr import LocalLinearModel, Replacement
+from lrsel.llr import LlrFit, LocalLinearModel, Replacement
 from lrsel.rewards import wrap_angle
 
 
@@ -46,6 +47,7 @@ class ProcessModel:
             periods=periods,
         )
         self._x = np.empty(state_dim + action_dim)
+        self._eye = np.eye(state_dim)
 
     def increment(self, s: np.ndarray, s_next: np.ndarray) -> np.ndarray:
         d = s_next - s
@@ -53,19 +55,32 @@ class ProcessModel:
             d[self.periodic] = wrap_angle(d[self.periodic])
         return d
 
-    def add(self, s: np.ndarray, a: np.ndarray, s_next: np.ndarray) -> None:
-        """Store the transition (s, a) → s'."""
-        self._x[: self.n], self._x[self.n :] = s, a
-        self.llr.add(self._x, self.increment(s, s_next))
+    def add(
+        self, s: np.ndarray, a: np.ndarray, s_next: np.ndarray, fit: LlrFit | None = None
+    ) -> None:
+        """Store the transition (s, a) → s'.
 
-    def local(self, s: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(β_s, β_a, β_b) of s' = β_s s + β_a a + β_b fitted around (s, a), eq. 6-29.
+        ``fit``, a fit from ``local`` at the same s (with another query action), stands in
+        for the fit at (s, a) that the redundancy rule scores the new sample with: its
+        neighbours and their residuals are reused and its prediction is evaluated at (s, a).
+        This saves one neighbour search per step; without it the memory searches again.
+        """
+        x = np.concatenate([s, a])
+        if fit is not None and fit.residuals is not None:
+            fit = replace(fit, y=fit.beta[:, :-1] @ x + fit.beta[:, -1])
+        self.llr.add(x, self.increment(s, s_next), fit)
+
+    def local(
+        self, s: np.ndarray, a: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, LlrFit]:
+        """(β_s, β_a, β_b, fit) of s' = β_s s + β_a a + β_b fitted around (s, a), eq. 6-29.
 
         ``β_s`` is (n, n), ``β_a`` (n, m) — the ∂s'/∂a that VGBP needs —, ``β_b`` (n,).
         """
         self._x[: self.n], self._x[self.n :] = s, a
-        d_s, d_a, d_b = self.llr.query(self._x).blocks
-        return d_s + np.eye(self.n), d_a, d_b
+        fit = self.llr.query(self._x, residuals=self.llr.memory.replacement == "redundancy")
+        d_s, d_a, d_b = fit.blocks
+        return d_s + self._eye, d_a, d_b, fit
 
     def __len__(self) -> int:
         return len(self.llr)

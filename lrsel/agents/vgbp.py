@@ -14,8 +14,10 @@ Three critics, one agent each: ``vgbp-lstd`` (RBF LSTD(λ), solved every ``solve
 trials), ``vgbp-llr`` (LLR critic) and ``vgbp-td`` (RBF TD(λ) with a learning rate).
 
 Choices the thesis leaves open, documented here:
-* the LLR fit needs an action as part of its query input; we use the previous greedy
-  action (zero at the start of a trial);
+* the LLR fit needs an action as part of its query input ("obtain β^P from M^P for
+  s_{k+1}" names only the state); we query at the centre of the action box, so the greedy
+  policy is a function of the state alone (the pendulum and the arm are control-affine, so
+  β_a hardly depends on the query action);
 * ``explore_every`` = k adds the noise on every k-th step of a trial only (Table 6-2's
   "once every three time steps"); the other steps apply the clipped greedy action.
 """
@@ -32,7 +34,7 @@ import numpy as np
 from lrsel.agents.base import Agent, Param
 from lrsel.agents.process_model import ProcessModel
 from lrsel.agents.value_gradient import first_order_action, next_state_action
-from lrsel.critics import LlrCritic, LstdCritic, TdCritic
+from lrsel.critics import LinearCritic, LlrCritic, LstdCritic, TdCritic
 from lrsel.errors import UserError
 from lrsel.features import RbfGrid
 from lrsel.rewards import QuadraticReward
@@ -87,8 +89,11 @@ class VgbpAgent(Agent):
             self.critic = self.make_critic()
         except ValueError as exc:
             raise UserError(f"agent {self.name}: {exc}") from None
-        self._greedy_prev = np.zeros(task.action_dim)
+        self._query_action = 0.5 * (self.low + self.high)
         self._step = 0
+        self._linear = isinstance(self.critic, LinearCritic)
+        self._feat_state = self._feat = None
+        self._fit_state = self._fit = None
 
     def make_critic(self):
         raise NotImplementedError
@@ -98,26 +103,38 @@ class VgbpAgent(Agent):
         return RbfGrid(p["rbf_low"], p["rbf_high"], [int(c) for c in p["rbf_count"]])
 
     # -- acting -----------------------------------------------------------------------
+    def _features(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """φ(s) and ∂φ/∂s of a linear critic, computed once per state and reused: the
+        φ(s') of one step's critic update is the φ(s) of the next, and its Jacobian
+        gives the action's value gradient."""
+        if self._feat_state is None or not np.array_equal(s, self._feat_state):
+            self._feat = self.critic.features.phi_and_jacobian(s)
+            self._feat_state = np.array(s)
+        return self._feat
+
+    def value_gradient(self, s: np.ndarray) -> np.ndarray:
+        """∂V/∂s at s (eq. 6-31 for the RBF critics, β_s^C for the LLR critic)."""
+        if self._linear:
+            return self._features(s)[1].T @ self.critic.theta
+        return self.critic.gradient(s)
+
     def greedy_action(self, s: np.ndarray) -> np.ndarray:
         """The clipped maximiser of R + γV over the next step, before exploration."""
-        beta_s, beta_a, beta_b = self.model.local(s, self._greedy_prev)
-        if self.p["action_form"] == "first_order":
-            a = first_order_action(self.critic.gradient(s), beta_a, self.reward.P, self.gamma)
-        else:
-            start = first_order_action(self.critic.gradient(s), beta_a, self.reward.P, self.gamma)
+        beta_s, beta_a, beta_b, self._fit = self.model.local(s, self._query_action)
+        self._fit_state = s
+        a = first_order_action(self.value_gradient(s), beta_a, self.reward.P, self.gamma)
+        if self.p["action_form"] == "next_state":
             a = next_state_action(
                 s, beta_s, beta_a, beta_b, self.critic, self.reward, self.gamma,
-                self.low, self.high, start,
+                self.low, self.high, start=a,
             )  # fmt: skip
         return np.clip(a, self.low, self.high)
 
     def begin_trial(self, s0: np.ndarray) -> None:
-        self._greedy_prev[:] = 0.0
         self._step = 0
 
     def act(self, s: np.ndarray) -> np.ndarray:
         a = self.greedy_action(s)
-        self._greedy_prev = a
         self._step += 1
         if self.greedy or (self._step - 1) % self.p["explore_every"] != 0:
             return a
@@ -128,8 +145,14 @@ class VgbpAgent(Agent):
     def observe(self, s, a, r, s_next, terminal) -> None:
         if self.greedy:
             return
-        self.critic.observe(s, r, s_next, terminal)
-        self.model.add(s, a, s_next)
+        if self._linear:
+            phi = self._features(s)[0]
+            phi_next = self._features(s_next)[0]
+            self.critic.update(phi, r, phi_next, terminal)
+        else:
+            self.critic.observe(s, r, s_next, terminal)
+        fit = self._fit if self._fit_state is s else None
+        self.model.add(s, a, s_next, fit)
 
     def end_trial(self) -> None:
         if not self.greedy:
