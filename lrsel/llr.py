@@ -1,0 +1,401 @@
+"""Local linear regression (LLR), thesis sections 2-2-1 and 6-5-1 (eqs 2-36, 6-20 to 6-22).
+
+A lazy, memory-based approximator of ``y = f(x)``, ``x ∈ Rⁿ``, ``y ∈ Rᵐ``: samples
+``(x_i, y_i)`` are kept in a :class:`SampleMemory` of fixed capacity N; a query at x takes the
+K nearest stored inputs under the diagonal input scaling W (distance ``‖W (x_i - x)‖₂``) and
+fits the affine model ``ŷ = β [x; 1]`` (eq 6-20) to them by least squares (eq 6-22).
+
+``β`` has shape ``(m, n + 1)``: ``y = β[:, :n] @ x + β[:, n]``. With ``input_blocks`` the
+input columns are split into named blocks, e.g. for the process model of eq 6-29
+(input ``[s; a]``, output s')::
+
+    model = LocalLinearModel(input_dim=3, output_dim=2, capacity=2500, k=30,
+                             scaling=[1, 0.1, 1], input_blocks=(2, 1))   # Table 6-2
+    fit = model.query(np.r_[s, a])
+    beta_s, beta_a, beta_b = fit.blocks      # (2, 2), (2, 1), (2,)   beta_a = ∂s'/∂a
+
+Numerics. The fit is computed in centred, scaled coordinates ``z = W (x_i - x)``, which
+makes the intercept the prediction and keeps the regression matrix well scaled. It is solved
+with LAPACK ``dgelsy`` (QR with column pivoting; rank decided with ``rcond``). Fallbacks,
+reported in :attr:`LlrFit.status`:
+
+* ``"lstsq"``: at least n + 1 neighbours and numerically full column rank — plain
+  least squares.
+* ``"ridge"``: fewer than n + 1 stored samples, or a rank-deficient neighbourhood (e.g.
+  duplicate inputs, or all neighbours on a line): the slopes get the Tikhonov penalty
+  ``ridge · ‖G‖²`` (G the slopes in scaled units; the intercept is not penalised). Slopes
+  along directions without spread become 0 and the prediction tends to the neighbours' mean
+  (exactly the mean for duplicate inputs). Never NaN.
+* ``"empty"``: no samples yet — the prediction is ``empty_output`` and β = 0.
+
+Fewer stored samples than K: all stored samples are used.
+
+Memory replacement (the thesis leaves memory management out of scope, section 6-5-1; its
+LLR was Grondman's ``LocLinReg``). Two documented rules:
+
+* ``"redundancy"`` (default for :class:`LocalLinearModel`; Grondman's model-misfit rule):
+  every sample carries a redundancy score. A new sample scores ``‖y - ŷ(x)‖²``, its misfit
+  under the model fitted to its neighbours *before* insertion; each of those neighbours'
+  scores is smoothed towards its own residual, ``score ← ρ score + (1 - ρ) ‖r_i‖²`` with
+  ``ρ = redundancy_smoothing`` (0.95 in Grondman's code). When the memory is full the sample
+  with the lowest score — the one the others predict best — is overwritten. This keeps the
+  coverage of rarely visited states (e.g. the swing-up arc, visited a few steps per trial),
+  which a first-in-first-out memory forgets after N steps, and suits a stationary process.
+  It costs one extra neighbour query per insertion unless the caller passes the fit it
+  already has at that input.
+* ``"oldest"``: overwrite the oldest sample (a ring buffer). Right for non-stationary targets
+  such as the stored values of the LLR critic, which the policy keeps changing.
+
+Deviation from Grondman's code: distances are Euclidean in the scaled inputs (his code used
+the 1-norm) because the squared Euclidean distance vectorises as ``‖X‖² - 2 X q`` with
+cached norms — the measured fastest neighbour search (see ``scripts/bench_blocks.py``) —
+and his step that overwrites neighbours' outputs with the model output on insertion is not
+done (stored outputs stay the observed ones).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from scipy.linalg import lapack
+
+from lrsel.checks import as_int, as_per_dim, as_positive, as_states, as_unit, as_vector
+
+__all__ = ["SampleMemory", "LocalLinearModel", "LlrFit"]
+
+Replacement = Literal["redundancy", "oldest"]
+
+
+class SampleMemory:
+    """Preallocated store of N input-output samples with a replacement rule.
+
+    Parameters
+    ----------
+    capacity:
+        N, the number of samples kept (``>= 1``).
+    input_dim, output_dim:
+        n and m.
+    scaling:
+        diag(W), per-input weights of the neighbour distance (default ones). Larger weight =
+        that input matters more; e.g. ``[1, 0.1]`` for the pendulum ``[θ, ω]`` (Table 6-2).
+    replacement:
+        ``"redundancy"`` (overwrite the lowest score) or ``"oldest"`` (ring buffer); see the
+        module docstring.
+    periods:
+        Optional per-input period (e.g. ``[2 * pi, None]`` for a wrapped angle): distances
+        along that input are wrapped. ``None`` (default): no periodic input.
+
+    Attributes
+    ----------
+    X, Y, score:
+        Full buffers ``(N, n)``, ``(N, m)``, ``(N,)``; rows ``[:size]`` hold samples. ``Y`` may
+        be modified in place by owners (the LLR critic updates stored values).
+    """
+
+    def __init__(
+        self,
+        capacity: int,
+        input_dim: int,
+        output_dim: int,
+        scaling: Sequence[float] | float | None = None,
+        replacement: Replacement = "redundancy",
+        periods: Sequence[float | None] | None = None,
+    ) -> None:
+        self.capacity = as_int(capacity, "capacity", minimum=1)
+        self.input_dim = as_int(input_dim, "input_dim", minimum=1)
+        self.output_dim = as_int(output_dim, "output_dim", minimum=1)
+        n, N = self.input_dim, self.capacity
+        w = as_per_dim(1.0 if scaling is None else scaling, n, "scaling")
+        if not (w > 0).all():
+            raise ValueError(f"scaling: expected positive weights, got {w}")
+        self.scaling = w
+        if replacement not in ("redundancy", "oldest"):
+            raise ValueError(f"replacement: expected 'redundancy' or 'oldest', got {replacement!r}")
+        self.replacement: Replacement = replacement
+        if periods is None:
+            per = np.full(n, np.nan)
+        else:
+            per = np.array([np.nan if p is None else p for p in periods], dtype=np.float64)
+            if per.shape != (n,) or (per[~np.isnan(per)] <= 0).any():
+                raise ValueError(f"periods: expected {n} positive periods or None, got {periods!r}")
+        self._periodic = ~np.isnan(per)
+        self.any_periodic = bool(self._periodic.any())
+        self._period_w = np.where(self._periodic, per, 0.0) * w  # period in scaled units
+        self.periods = per
+        self.X = np.zeros((N, n))
+        self.Y = np.zeros((N, self.output_dim))
+        self.score = np.zeros(N)
+        self._Xw = np.zeros((N, n), order="F")  # scaled inputs, column-major for a fast gemv
+        self._sqn = np.full(N, np.inf)  # |W x_i|², +inf on empty slots so they are never picked
+        self._dist = np.empty(N)
+        self.size = 0
+        self._next = 0  # ring pointer of the "oldest" rule
+
+    @property
+    def full(self) -> bool:
+        return self.size == self.capacity
+
+    def clear(self) -> None:
+        """Forget every sample."""
+        self.size = 0
+        self._next = 0
+        self._sqn[:] = np.inf
+        self._Xw[:] = 0.0
+
+    def slot_for_new(self) -> int:
+        """Index the next :meth:`add` writes to (a free slot, or the one to overwrite)."""
+        if self.size < self.capacity:
+            return self.size
+        if self.replacement == "oldest":
+            return self._next
+        return int(np.argmin(self.score))
+
+    def add(self, x: np.ndarray, y: np.ndarray, score: float = 0.0) -> int:
+        """Store ``(x, y)`` (shapes ``(n,)``, ``(m,)``) with ``score``; returns its slot."""
+        x = as_vector(x, self.input_dim, "x")
+        y = as_vector(y, self.output_dim, "y")
+        i = self.slot_for_new()
+        self.X[i] = x
+        self.Y[i] = y
+        self.score[i] = score
+        xw = x * self.scaling
+        self._Xw[i] = xw
+        self._sqn[i] = xw @ xw
+        if self.size < self.capacity:
+            self.size += 1
+        self._next = (i + 1) % self.capacity
+        return i
+
+    def nearest(self, x: np.ndarray, k: int) -> np.ndarray:
+        """Indices of the ``min(k, size)`` stored inputs nearest to ``x`` (unordered).
+
+        Vectorised over the memory: ``‖W x_i‖² - 2 (W x_i)·(W x)`` with cached norms and
+        ``argpartition``; with periodic inputs the wrapped differences are formed explicitly.
+        """
+        kk = min(k, self.size)
+        if kk == self.size:
+            return np.arange(kk)
+        dist = self._dist
+        if self.any_periodic:
+            D = self._Xw - x * self.scaling
+            P = self._period_w[self._periodic]
+            D[:, self._periodic] = (D[:, self._periodic] + 0.5 * P) % P - 0.5 * P
+            np.einsum("ij,ij->i", D, D, out=dist)
+            dist[self.size :] = np.inf
+        else:
+            np.dot(self._Xw, x * (-2.0 * self.scaling), out=dist)
+            dist += self._sqn
+        return np.argpartition(dist, kk - 1)[:kk]
+
+
+@dataclass(frozen=True)
+class LlrFit:
+    """Result of one LLR query at input ``x``.
+
+    Attributes
+    ----------
+    y:
+        Prediction ``(m,)``.
+    beta:
+        Model matrix ``(m, n + 1)``: ``y = beta[:, :n] @ x + beta[:, n]`` (eq 6-20).
+    blocks:
+        ``beta`` split by the model's ``input_blocks``, then the bias: e.g. ``(β_s, β_a, β_b)``
+        with shapes ``(m, n_s)``, ``(m, n_a)``, ``(m,)`` (eq 6-29). Views of ``beta``.
+    indices:
+        Memory slots of the neighbours used ``(K_eff,)``.
+    status:
+        ``"lstsq"``, ``"ridge"`` or ``"empty"`` (see the module docstring).
+    residuals:
+        ``y_i - ŷ(x_i)`` of the neighbours ``(K_eff, m)``; computed only for the
+        redundancy rule (``LocalLinearModel.query(x, residuals=True)``), else ``None``.
+    """
+
+    y: np.ndarray
+    beta: np.ndarray
+    blocks: tuple[np.ndarray, ...]
+    indices: np.ndarray
+    status: str
+    residuals: np.ndarray | None
+
+
+class LocalLinearModel:
+    """K-nearest-neighbour local affine regression on a :class:`SampleMemory`.
+
+    Parameters
+    ----------
+    input_dim, output_dim:
+        n and m.
+    capacity:
+        Memory size N.
+    k:
+        Number of nearest neighbours K (``>= 1``).
+    scaling:
+        diag(W) of the neighbour distance (default ones), see :class:`SampleMemory`.
+    input_blocks:
+        Sizes of consecutive input blocks summing to n, e.g. ``(2, 1)`` for ``[s; a]``;
+        default one block of size n. Determines :attr:`LlrFit.blocks`.
+    replacement:
+        Memory replacement rule, default ``"redundancy"`` (module docstring).
+    redundancy_smoothing:
+        ρ of the redundancy score update, in [0, 1], default 0.95 (Grondman).
+    ridge:
+        Tikhonov penalty on the slopes in scaled input units, used only by the ``"ridge"``
+        fallback; default 1e-6.
+    rcond:
+        Relative threshold on the pivoted-QR diagonal below which the neighbourhood counts
+        as rank deficient (``dgelsy``'s ``rcond``); default 1e-10.
+    periods:
+        Optional per-input periods (wrapped distances and local coordinates).
+    empty_output:
+        Prediction while the memory is empty (scalar or ``(m,)``), default 0.
+    """
+
+    def __init__(
+        self,
+        input_dim: int,
+        output_dim: int,
+        capacity: int,
+        k: int,
+        scaling: Sequence[float] | float | None = None,
+        input_blocks: Sequence[int] | None = None,
+        replacement: Replacement = "redundancy",
+        redundancy_smoothing: float = 0.95,
+        ridge: float = 1e-6,
+        rcond: float = 1e-10,
+        periods: Sequence[float | None] | None = None,
+        empty_output: Sequence[float] | float = 0.0,
+    ) -> None:
+        self.memory = SampleMemory(capacity, input_dim, output_dim, scaling, replacement, periods)
+        n, m = self.memory.input_dim, self.memory.output_dim
+        self.input_dim, self.output_dim = n, m
+        self.k = as_int(k, "k", minimum=1)
+        blocks = (n,) if input_blocks is None else tuple(int(b) for b in input_blocks)
+        if sum(blocks) != n or any(b < 1 for b in blocks):
+            raise ValueError(f"input_blocks: expected positive sizes summing to {n}, got {blocks}")
+        self.input_blocks = blocks
+        ends = np.cumsum(blocks).tolist()
+        self._slices = [slice(e - b, e) for b, e in zip(blocks, ends, strict=True)]
+        self.redundancy_smoothing = as_unit(redundancy_smoothing, "redundancy_smoothing")
+        self.ridge = as_positive(ridge, "ridge")
+        self.rcond = as_positive(rcond, "rcond")
+        self.empty_output = as_per_dim(empty_output, m, "empty_output")
+        self._lwork: dict[tuple[int, int], int] = {}
+        self._ridge_rows = np.sqrt(self.ridge) * np.eye(n, n + 1)
+
+    # -- fitting -----------------------------------------------------------------------
+    def _gelsy(self, A: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, int]:
+        M, p = A.shape
+        key = (M, p)
+        lw = self._lwork.get(key)
+        if lw is None:
+            work, _ = lapack.dgelsy_lwork(M, p, Y.shape[1], self.rcond)
+            lw = self._lwork[key] = max(1, int(work))
+        jpvt = np.zeros(p, dtype=np.int32)
+        _, sol, _, rank, info = lapack.dgelsy(A, Y, jpvt, self.rcond, lw, 1, 1)
+        if info != 0:  # pragma: no cover - LAPACK argument errors only
+            raise RuntimeError(f"dgelsy failed with info={info}")
+        return sol[:p], rank
+
+    def _design(self, x: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """Regression matrix ``[W (x_i - x), 1]`` of the neighbours, Fortran order."""
+        mem, n = self.memory, self.input_dim
+        A = np.empty((idx.size, n + 1), order="F")
+        Z = A[:, :n]
+        np.subtract(mem.X.take(idx, axis=0), x, out=Z)
+        if mem.any_periodic:
+            P = mem.periods[mem._periodic]
+            Z[:, mem._periodic] = (Z[:, mem._periodic] + 0.5 * P) % P - 0.5 * P
+        Z *= mem.scaling
+        A[:, n] = 1.0
+        return A
+
+    def _fit(self, x: np.ndarray, residuals: bool = False) -> LlrFit:
+        mem = self.memory
+        n, m = self.input_dim, self.output_dim
+        if mem.size == 0:
+            beta = np.zeros((m, n + 1))
+            beta[:, n] = self.empty_output
+            return self._result(self.empty_output.copy(), beta, np.arange(0), "empty", None)
+        idx = mem.nearest(x, self.k)
+        K = idx.size
+        A = self._design(x, idx)
+        Yn = mem.Y.take(idx, axis=0)
+        coef = None
+        if K >= n + 1:  # plain least squares; dgelsy overwrites its matrix argument
+            Aw = A.copy(order="F") if residuals else A
+            coef, rank = self._gelsy(Aw, Yn.copy(order="F"))  # copy: dgelsy overwrites b
+            status = "lstsq"
+            if rank < n + 1:
+                coef = None
+                A = self._design(x, idx)
+        if coef is None:  # ridge fallback: append sqrt(ridge) I rows for the slopes
+            status = "ridge"
+            Ya = np.zeros((K + n, m), order="F")
+            Ya[:K] = Yn
+            coef, _ = self._gelsy(np.asfortranarray(np.vstack([A, self._ridge_rows])), Ya)
+        # coef (n + 1, m): rows 0..n-1 slopes per scaled input, row n intercept = ŷ(x)
+        y = coef[n].copy()
+        beta = np.empty((m, n + 1))
+        np.multiply(coef[:n].T, mem.scaling, out=beta[:, :n])  # ∂y/∂x = G W
+        beta[:, n] = y - beta[:, :n] @ x
+        resid = Yn - A @ coef if residuals else None
+        return self._result(y, beta, idx, status, resid)
+
+    def _result(
+        self,
+        y: np.ndarray,
+        beta: np.ndarray,
+        idx: np.ndarray,
+        status: str,
+        resid: np.ndarray | None,
+    ) -> LlrFit:
+        blocks = tuple(beta[:, sl] for sl in self._slices) + (beta[:, self.input_dim],)
+        return LlrFit(y, beta, blocks, idx, status, resid)
+
+    # -- public API --------------------------------------------------------------------
+    def query(self, x: np.ndarray, residuals: bool = False) -> LlrFit:
+        """Fit the local affine model at one input ``x`` ``(n,)``; see :class:`LlrFit`.
+
+        ``residuals=True`` also returns the neighbours' residuals (needed when the fit is
+        passed on to :meth:`add` under the redundancy rule).
+        """
+        return self._fit(as_vector(x, self.input_dim, "x"), residuals)
+
+    def predict(self, x: np.ndarray) -> np.ndarray:
+        """ŷ for one input ``(n,)`` → ``(m,)`` or a batch ``(B, n)`` → ``(B, m)``.
+
+        A batch is a loop over queries (each one vectorised over the memory).
+        """
+        X, batched = as_states(x, self.input_dim, "x")
+        out = np.stack([self._fit(xi).y for xi in X])
+        return out if batched else out[0]
+
+    def add(self, x: np.ndarray, y: np.ndarray, fit: LlrFit | None = None) -> int:
+        """Insert the sample ``(x, y)``; returns its memory slot.
+
+        Under the ``"redundancy"`` rule the sample's score is its misfit under the model
+        at x before insertion (``fit`` may pass a query result at the same x to avoid a
+        second neighbour search) and the neighbours' scores are smoothed towards their
+        residuals. Under ``"oldest"`` no fit is needed.
+        """
+        x = as_vector(x, self.input_dim, "x")
+        y = as_vector(y, self.output_dim, "y")
+        mem = self.memory
+        if mem.replacement == "oldest":
+            return mem.add(x, y)
+        if fit is None or fit.residuals is None:
+            fit = self._fit(x, residuals=True)
+        err = y - fit.y
+        if fit.indices.size:
+            rho = self.redundancy_smoothing
+            s = mem.score[fit.indices]
+            s *= rho
+            s += (1.0 - rho) * np.einsum("ij,ij->i", fit.residuals, fit.residuals)
+            mem.score[fit.indices] = s
+        return mem.add(x, y, float(err @ err))
+
+    def __len__(self) -> int:
+        return self.memory.size
