@@ -79,7 +79,7 @@ def run_repetition(config: RunConfig, rep: int, on_trial=None) -> list[tuple]:
             ret += ts.reward
             disc_ret += discount * ts.reward
             discount *= gamma
-            states[k] = env.physics.state()
+            states[k] = env.task.last_state
             k += 1
             s = s_next
             if ts.last():

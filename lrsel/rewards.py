@@ -62,13 +62,18 @@ class QuadraticReward:
             return r
         return np.where(self.is_terminal(s_next), self.termination.reward, r)
 
+    def is_terminal_state(self, x_next: np.ndarray) -> bool:
+        """Fast ``is_terminal`` for one state (n,)."""
+        t = self.termination
+        if t is None:
+            return False
+        x = x_next[self._term_index]
+        return bool(x.min() <= t.low or x.max() >= t.high)
+
     def of_wrapped(self, x_next: np.ndarray, a: np.ndarray) -> float:
         """Fast path for one step: ``x_next`` already wrapped, shape (n,); ``a`` shape (m,)."""
-        t = self.termination
-        if t is not None:
-            x = x_next[self._term_index]
-            if x.min() <= t.low or x.max() >= t.high:
-                return t.reward
+        if self.termination is not None and self.is_terminal_state(x_next):
+            return self.termination.reward
         return float(-(x_next * x_next) @ self.Q - (a * a) @ self.P)
 
     def action_gradient(self, s: np.ndarray, a: np.ndarray, s_next: np.ndarray) -> np.ndarray:

@@ -60,9 +60,11 @@ class ArmPhysics(mujoco.Physics):
         return self.named.data.site_xpos["tip"].copy()
 
     def state(self) -> np.ndarray:
-        qpos, qvel = self.data.qpos, self.data.qvel
-        (p1, p2), (v1, v2) = self._link_addr
-        return np.array([qpos[p1], qvel[v1], qpos[p2], qvel[v2]])
+        qpos_addr, qvel_addr = self._link_addr
+        s = np.empty(4)
+        s[0::2] = self.data.qpos[qpos_addr]
+        s[1::2] = self.data.qvel[qvel_addr]
+        return s
 
     def set_state(self, state, sig=None) -> None:
         """Set s = [ψ1, ψ̇1, ψ2, ψ̇2] (or, with ``sig``, dm_control's full physics state)."""

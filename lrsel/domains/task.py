@@ -36,6 +36,7 @@ class SpecTask(base.Task):
         self._obs_limit = spec.observation_limit
         self._saturate = bool(np.isfinite(spec.observation_limit).any())
         self._state = np.zeros(spec.state_dim)
+        self._terminal = False
         self._action_spec = specs.BoundedArray(
             (spec.action_dim,), float, spec.action_low, spec.action_high, name="action"
         )
@@ -64,7 +65,13 @@ class SpecTask(base.Task):
 
     def after_step(self, physics) -> None:
         self._state = physics.state()
+        self._terminal = self.reward_function.is_terminal_state(self._state)
         super().after_step(physics)
+
+    @property
+    def last_state(self) -> np.ndarray:
+        """The true task state after the last step (or reset), not saturated."""
+        return self._state
 
     @property
     def applied_action(self) -> np.ndarray:
@@ -81,4 +88,4 @@ class SpecTask(base.Task):
         return self.reward_function.of_wrapped(self._state, self._action)
 
     def get_termination(self, physics) -> float | None:
-        return 0.0 if self.reward_function.is_terminal(self._state) else None
+        return 0.0 if self._terminal else None
