@@ -212,8 +212,16 @@ def test_discrete_action_features_blocks():
     np.testing.assert_allclose(q, [f(s, a) @ theta for a in range(3)])
     S = np.stack([s, -s])
     np.testing.assert_allclose(f(S, np.array([2, 0])), np.stack([f(s, 2), f(-s, 0)]))
-    np.testing.assert_allclose(f.jacobian(s, 2)[800:], base.jacobian(s))
+    J = f.jacobian(s, 2)
+    assert J.shape == (1200, 3)
+    np.testing.assert_allclose(J[800:, :2], base.jacobian(s))
+    np.testing.assert_array_equal(J[:800], 0.0)
+    np.testing.assert_array_equal(J[:, 2], 0.0)  # no dependence on the action entry
     assert f.block(2) == slice(800, 1200)
+    # joint input [s; a] (what a linear critic passes): the same features
+    assert f.dim == 3
+    np.testing.assert_array_equal(f(np.r_[s, 1.0]), phi)
+    np.testing.assert_array_equal(f(np.array([[*s, 0.0], [*-s, 2.0]])), f(S, np.array([0, 2])))
 
 
 # -- validation ---------------------------------------------------------------------------
@@ -246,8 +254,10 @@ def test_constructors_reject_bad_parameters():
         RbfGrid([0, 0], [1, 1], [1, 5])
     with pytest.raises(ValueError, match="high: expected high > low"):
         RbfGrid([0, 0], [1, -1], [3, 3])
-    with pytest.raises(ValueError, match=r"low: expected a scalar or shape \(2,\)"):
-        TriangularGrid([0, 0, 0], [1, 1], [3, 3])
+    with pytest.raises(ValueError, match=r"high: expected a scalar or shape \(3,\)"):
+        TriangularGrid([0, 0, 0], [1, 1], [3, 3, 3])
+    with pytest.raises(ValueError, match=r"count: expected integers >= 2 per dimension"):
+        TriangularGrid([0, 0, 0], [1, 1, 1], [3, 3])
     with pytest.raises(ValueError, match="neighbour_height"):
         RbfGrid(0, 1, [3], neighbour_height=1.0)
     with pytest.raises(ValueError, match="low: contains non-finite"):
@@ -255,8 +265,10 @@ def test_constructors_reject_bad_parameters():
     with pytest.raises(ValueError, match="degree"):
         PolynomialBasis([0, 0], [1, 1], degree=0)
     f = DiscreteActionFeatures(RbfGrid(**PENDULUM), 3)
-    with pytest.raises(ValueError, match=r"a: expected indices in \[0, 3\)"):
+    with pytest.raises(ValueError, match=r"a: expected action indices in \[0, 3\)"):
         f(np.zeros(2), 3)
+    with pytest.raises(ValueError, match=r"a: expected action indices in \[0, 3\)"):
+        f(np.array([0.0, 0.0, 1.5]))  # joint input with a non-integral action
     with pytest.raises(ValueError, match="a: expected integer action"):
         f(np.zeros(2), 1.0)
     with pytest.raises(ValueError, match=r"theta: expected shape \(1200,\)"):

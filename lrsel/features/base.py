@@ -18,9 +18,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from lrsel.checks import as_flags, as_per_dim, as_states
+from lrsel.checks import as_flags, as_int, as_per_dim, as_states
 
-__all__ = ["Features", "TensorGrid", "SeparableGrid", "product_jacobian"]
+__all__ = ["Features", "TensorGrid", "SeparableGrid", "box", "product_jacobian"]
 
 
 class Features(ABC):
@@ -80,15 +80,32 @@ def product_jacobian(F: np.ndarray, G: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return excl[..., 0] * F[..., 0], G * excl
 
 
+def box(
+    low: Sequence[float] | float, high: Sequence[float] | float, dim: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Validated per-dimension bounds ``low < high`` as float64 ``(d,)`` arrays.
+
+    ``d`` is ``dim`` if given, else the length of whichever bound is a sequence (1 if both
+    are scalars); scalars broadcast.
+    """
+    d = max(np.size(low), np.size(high)) if dim is None else as_int(dim, "dim", minimum=1)
+    lo = as_per_dim(low, d, "low")
+    hi = as_per_dim(high, d, "high")
+    if not (hi > lo).all():
+        raise ValueError(f"high: expected high > low in every dimension, got {lo} and {hi}")
+    return lo, hi
+
+
 class TensorGrid:
     """Centres on an equidistant tensor-product grid, one axis per state dimension.
 
     Parameters
     ----------
     low, high:
-        Per-dimension bounds of the centres (scalars broadcast), state units.
+        Per-dimension bounds of the centres, state units.
     count:
-        Number of centres per dimension, each ``>= 2``.
+        Number of centres per dimension, each ``>= 2``. Scalars among ``low``, ``high``
+        and ``count`` broadcast to the length of the others.
     periodic:
         Per-dimension flags (default: none periodic, as in the thesis). A periodic dimension
         has period ``high - low`` and ``count`` centres ``low + k (high - low) / count``,
@@ -107,14 +124,14 @@ class TensorGrid:
         count: Sequence[int] | int,
         periodic: Sequence[bool] | bool | None = None,
     ) -> None:
-        cnt = np.atleast_1d(np.asarray(count))
-        if cnt.ndim != 1 or not np.issubdtype(cnt.dtype, np.integer) or (cnt < 2).any():
+        # the dimension is the length of whichever of low/high/count is a sequence
+        d = max(np.size(low), np.size(high), np.size(count))
+        cnt = np.asarray(count)
+        if cnt.ndim == 0:
+            cnt = np.full(d, cnt)
+        if cnt.shape != (d,) or not np.issubdtype(cnt.dtype, np.integer) or (cnt < 2).any():
             raise ValueError(f"count: expected integers >= 2 per dimension, got {count!r}")
-        d = cnt.shape[0]
-        lo = as_per_dim(low, d, "low")
-        hi = as_per_dim(high, d, "high")
-        if not (hi > lo).all():
-            raise ValueError(f"high: expected high > low in every dimension, got {lo} and {hi}")
+        lo, hi = box(low, high, d)
         self.dim = d
         self.count = cnt.astype(np.intp)
         self._cnt = tuple(int(c) for c in cnt)
@@ -122,6 +139,9 @@ class TensorGrid:
         self.periodic = as_flags(periodic, d, "periodic")
         self.period = np.where(self.periodic, hi - lo, np.inf)
         self.spacing = np.where(self.periodic, (hi - lo) / cnt, (hi - lo) / (cnt - 1))
+        # bounds a state is clipped to by bases that saturate (none along periodic axes)
+        self.clip_low = np.where(self.periodic, -np.inf, lo)
+        self.clip_high = np.where(self.periodic, np.inf, hi)
         self.axes = [lo[j] + self.spacing[j] * np.arange(cnt[j]) for j in range(d)]
         cmax = int(cnt.max())
         self._cpad = np.zeros((d, cmax))
@@ -183,7 +203,14 @@ class SeparableGrid(Features):
     derivatives on the padded ``(B, k, cmax)`` layout (padding slots must be 0).
     """
 
-    grid: TensorGrid
+    def __init__(
+        self,
+        low: Sequence[float] | float,
+        high: Sequence[float] | float,
+        count: Sequence[int] | int,
+        periodic: Sequence[bool] | bool | None = None,
+    ) -> None:
+        self.grid = TensorGrid(low, high, count, periodic)
 
     @abstractmethod
     def _factors(

@@ -12,8 +12,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from lrsel.checks import as_int, as_per_dim
-from lrsel.features.base import Features
+from lrsel.checks import as_int
+from lrsel.features.base import Features, box
 
 __all__ = ["FourierBasis"]
 
@@ -29,7 +29,7 @@ class FourierBasis(Features):
     order:
         Highest frequency index per dimension (``>= 1``).
     dim:
-        State dimension; needed only when ``low`` and ``high`` are both scalars.
+        State dimension; default: the length of ``low`` or ``high`` (1 if both scalars).
 
     Attributes
     ----------
@@ -44,12 +44,8 @@ class FourierBasis(Features):
         order: int,
         dim: int | None = None,
     ) -> None:
-        d = dim if dim is not None else np.size(low if np.ndim(low) else high)
-        d = as_int(d, "dim", minimum=1)
-        self.low = as_per_dim(low, d, "low")
-        self.high = as_per_dim(high, d, "high")
-        if not (self.high > self.low).all():
-            raise ValueError(f"high: expected high > low in every dimension, got {self.high}")
+        self.low, self.high = box(low, high, dim)
+        d = self.low.size
         self.order = as_int(order, "order", minimum=1)
         self.dim = d
         self.coefficients = np.indices((self.order + 1,) * d).reshape(d, -1).T.copy()

@@ -26,7 +26,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from lrsel.checks import as_scalar
-from lrsel.features.base import SeparableGrid, TensorGrid
+from lrsel.features.base import SeparableGrid
 
 __all__ = ["RbfGrid"]
 
@@ -65,7 +65,7 @@ class RbfGrid(SeparableGrid):
         h = as_scalar(neighbour_height, "neighbour_height")
         if not 0.0 < h < 1.0:
             raise ValueError(f"neighbour_height: expected a value in (0, 1), got {h}")
-        self.grid = TensorGrid(low, high, count, periodic)
+        super().__init__(low, high, count, periodic)
         self.neighbour_height = h
         self.variance = self.grid.spacing**2 / (-2.0 * math.log(h))
         self._half_inv_var = (0.5 / self.variance)[:, None]  # (d, 1)

@@ -14,11 +14,9 @@ centre) the symmetric value 0 is used for that centre's hat, which keeps Î£_i âˆ
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
 
-from lrsel.features.base import SeparableGrid, TensorGrid
+from lrsel.features.base import SeparableGrid
 
 __all__ = ["TriangularGrid"]
 
@@ -33,35 +31,22 @@ class TriangularGrid(SeparableGrid):
         dimension wrap around (their support is measured with the wrapped distance).
     """
 
-    def __init__(
-        self,
-        low: Sequence[float] | float,
-        high: Sequence[float] | float,
-        count: Sequence[int] | int,
-        periodic: Sequence[bool] | bool | None = None,
-    ) -> None:
-        self.grid = TensorGrid(low, high, count, periodic)
-        g = self.grid
-        self._inv_dx = (1.0 / g.spacing)[:, None]
-        # clipping bounds: the grid ends for normal dimensions, none for periodic ones
-        self._lo = np.where(g.periodic, -np.inf, g.low)
-        self._hi = np.where(g.periodic, np.inf, g.high)
-
     def _factors(
         self, S: np.ndarray, dims: np.ndarray | None, derivative: bool
     ) -> tuple[np.ndarray, np.ndarray | None]:
         g = self.grid
         sel = slice(None) if dims is None else dims
-        lo, hi = self._lo[sel], self._hi[sel]
+        lo, hi = g.clip_low[sel], g.clip_high[sel]
+        dx = g.spacing[sel][:, None]
         Sc = np.clip(S, lo, hi)
         D = g.displacement(Sc, dims)
-        D *= self._inv_dx[sel]  # displacement in spacings
+        D /= dx  # displacement in spacings
         F = 1.0 - np.abs(D)
         np.maximum(F, 0.0, out=F)
         F *= g.valid[sel]
         if not derivative:
             return F, None
         inside = ((S > lo) & (S < hi))[:, :, None]  # strictly inside: not clipped
-        G = -np.sign(D) * self._inv_dx[sel]
+        G = -np.sign(D) / dx
         G *= (F > 0.0) & inside
         return F, G
