@@ -15,7 +15,7 @@ from lrsel.critics import (
     LstdSystem,
     TdCritic,
 )
-from lrsel.features import RbfGrid, TriangularGrid
+from lrsel.features import DiscreteActionFeatures, RbfGrid, TriangularGrid
 
 RNG = np.random.default_rng(11)
 
@@ -260,6 +260,21 @@ def test_linear_critic_gradient_is_theta_times_jacobian():
     assert v.shape == (4,) and g.shape == (4, 2)
     np.testing.assert_allclose(g[2], critic.gradient(S[2]), atol=1e-14)
     assert isinstance(critic.value(s), float)
+
+
+def test_td_critic_on_state_action_features_is_sarsa():
+    base = RbfGrid([-1, -1], [1, 1], [4, 4])
+    f = DiscreteActionFeatures(base, 3)
+    critic = TdCritic(f, alpha=0.5, gamma=0.97, lam=0.85, theta0=RNG.normal(size=48))
+    theta0 = critic.theta.copy()
+    s, s2 = np.array([0.1, 0.2]), np.array([0.3, -0.1])
+    q = f.q_values(theta0, s)
+    q2 = f.q_values(theta0, s2)
+    delta = critic.observe(np.r_[s, 2.0], -1.0, np.r_[s2, 0.0])
+    assert delta == pytest.approx(-1.0 + 0.97 * q2[0] - q[2])  # eq 6-10
+    changed = np.flatnonzero(critic.theta != theta0)
+    assert changed.min() >= 32 and changed.max() < 48  # only the block of action 2
+    np.testing.assert_allclose(critic.theta[32:], theta0[32:] + 0.5 * delta * base(s))
 
 
 # -- LSTD-Q(λ) ----------------------------------------------------------------------------

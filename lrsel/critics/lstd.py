@@ -17,13 +17,16 @@ Two update modes:
   ``B = A⁻¹``: with ``u = φ(s) - γφ(s')``,
   ``B ← B - (B e)(uᵀ B) / (1 + uᵀ B e)`` and ``θ ← θ + B e (r - uᵀθ) / (1 + uᵀ B e)``.
   O(n²) per step, done in place with BLAS ``dger`` — no O(n³) solve.
+  Its rounding error scales like ε / (q · visits) (B starts at I/q): with a tiny q
+  (≲ 1e-8) call :meth:`LstdCritic.resync` now and then (one O(n³) inverse) to restart it
+  from A.
 * ``"batched"``: A and b are accumulated and θ is solved once every ``block_trials``
   trials (section 6-7-3: end of a trial, or of a block of four trials on the arm) by an LU
   factorisation.
 
 In both modes the rank-one terms of A are buffered and added with one matrix product per
 ``buffer_rows`` steps (what section 7-2-2 did by moving the update of A out of the real-time
-loop), so A is exact whenever it is read.
+loop); reading ``LstdCritic.A`` flushes them first.
 
 Conditioning (section 7-2-2: with 2401 RBFs A became ill conditioned before a solution was
 learned). After every trial the 1-norm condition number of A is stored in ``cond``: exact as
@@ -265,7 +268,7 @@ class LstdCritic(LinearCritic):
     Attributes
     ----------
     theta:
-        θ ``(n,)``. ``A``, ``b``: the LSTD statistics (A is exact after ``end_of_trial``).
+        θ ``(n,)``. ``A``, ``b``: the LSTD statistics (reading ``A`` flushes the buffer).
     cond:
         1-norm condition number of A at the last ``end_of_trial``/``solve``.
     """
@@ -304,6 +307,8 @@ class LstdCritic(LinearCritic):
 
     @property
     def A(self) -> np.ndarray:
+        """The LSTD matrix A ``(n, n)`` including every recorded step (flushes the buffer)."""
+        self.system.flush()
         return self.system.A
 
     @property
@@ -341,6 +346,10 @@ class LstdCritic(LinearCritic):
         """Solve θ = A⁻¹ b now (LU) and refresh ``cond``."""
         self.system.solve()
         self.system.condition_number()
+
+    def resync(self) -> None:
+        """Recompute θ (and, per-step, B = A⁻¹) from A and b, discarding rounding drift."""
+        self.system.resync()
 
     def forget(self, eta: float, restore_prior: bool = True) -> None:
         """Discount A, b and the trace by η (eqs 2-64 / 4-10), see :meth:`LstdSystem.forget`.
