@@ -1,0 +1,257 @@
+"""Compute, cache and read the optimal-control references of a (task, variant).
+
+Per start and per objective (undiscounted trial return, γ-discounted return): box-constrained
+iLQR from several heuristic seeds on the MuJoCo control step; the best result is stored as a
+feedback policy and its returns are measured on the dm_control env itself. The pendulum is
+cross-checked by value iteration; the baselines are the zero and uniformly random policies.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from lrsel.reference import baselines, store
+from lrsel.reference.dynamics import ControlStep
+from lrsel.reference.heuristics import heuristic_swings
+from lrsel.reference.ilqr import ilqr
+from lrsel.reference.policy import FeedbackPolicy, physics_state, run_trial
+from lrsel.reference.problem import TrialProblem
+from lrsel.reference.value_iteration import PendulumGrid, value_iteration
+
+METHOD_VERSION = 1  # bump when the method changes; cached records of other versions are stale
+OBJECTIVES = {"undiscounted": "return", "discounted": "discounted_return"}
+
+
+def fingerprint(task: str, variant: str) -> str:
+    """sha256 of the variant's compiled MJCF, the task spec and ``METHOD_VERSION``."""
+    from lrsel.spec import load_spec
+    from lrsel.variants import resolve_variant
+
+    spec = load_spec(task)
+    resolved = resolve_variant(spec, variant)
+    mj = mujoco.MjSpec.from_file(str(spec.model))
+    resolved.edit(mj)
+    text = mj.to_xml() + json.dumps(spec.to_dict(), sort_keys=True, default=str)
+    text += f"|{variant}|{resolved.env_options}|{METHOD_VERSION}"
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def task_problems(env, gamma: float) -> list[TrialProblem]:
+    """One ``TrialProblem`` per start of the env's task, on its own MuJoCo model."""
+    spec = env.task.spec
+    m = env.physics.model.ptr
+    n_sub = int(round(env.control_timestep() / m.opt.timestep))
+    task_index = _task_index(env)
+    periodic_x = np.zeros(m.nq + m.nv, dtype=bool)
+    periodic_x[task_index[spec.periodic]] = True
+    f = ControlStep(m, n_sub, task_index, periodic_x)
+    problems = []
+    for s0 in spec.initial_states:
+        env.physics.set_state(s0)
+        problems.append(
+            TrialProblem(
+                f,
+                physics_state(env),
+                spec.steps_per_trial,
+                env.task.reward_function,
+                gamma,
+                spec.action_low,
+                spec.action_high,
+            )
+        )
+    return problems
+
+
+def _task_index(env) -> np.ndarray:
+    """Indices of the task state within [qpos, qvel], found by probing ``physics.state()``."""
+    m = env.physics.model.ptr
+    nx = m.nq + m.nv
+    d = env.physics.data
+    saved = physics_state(env)
+    index = []
+    for i in range(nx):
+        x = np.zeros(nx)
+        x[i] = 0.125
+        d.qpos[:], d.qvel[:] = x[: m.nq], x[m.nq :]
+        hits = np.flatnonzero(env.physics.state() == 0.125)
+        index.extend((int(h), i) for h in hits)
+    d.qpos[:], d.qvel[:] = saved[: m.nq], saved[m.nq :]
+    return np.array([i for _, i in sorted(index)])
+
+
+def arm_seeds(problem: TrialProblem, stride: int = 3, t_max: int = 40, keep: int = 2):
+    """Open-loop seeds for a regulator: full torque towards the centre on joint i for t_i
+    steps, then zero; (t1, t2) searched on a grid by batched rollouts; the ``keep`` best."""
+    f = problem.dynamics
+    s0 = problem.task_states(problem.x0)[0::2]
+    towards = -np.sign(s0) * problem.u_high
+    times = np.arange(stride, t_max + 1, stride)
+    pairs = [(a, b) for a in times for b in times]
+    k = np.arange(problem.horizon)[:, None]
+    seqs = np.array([np.where(k < np.array(p), towards, 0.0) for p in pairs])
+    ctrl = np.repeat(seqs, f.n_sub, axis=1)
+    full = np.concatenate([[0.0], problem.x0])[None].repeat(len(pairs), axis=0)
+    states, _ = f._pool.rollout(f.model, f.data, full, ctrl)
+    X = np.concatenate([full[:, None, 1:], states[:, f.n_sub - 1 :: f.n_sub, 1:]], axis=1)
+    R = np.array([problem.trial_return(x, u) for x, u in zip(X, seqs)])
+    best = np.argsort(-R)[:keep]
+    return {f"towards_t{pairs[i][0]}_{pairs[i][1]}": (float(R[i]), seqs[i]) for i in best}
+
+
+def optimise_start(problem: TrialProblem, seeds: dict, **ilqr_options) -> tuple:
+    """iLQR from every seed (name → (seed return, U0)); returns the best result and a
+    summary per seed."""
+    best, runs = None, {}
+    for name, (seed_return, U0) in seeds.items():
+        t0 = time.perf_counter()
+        res = ilqr(problem, U0, **ilqr_options)
+        runs[name] = {
+            "seed_return": seed_return,
+            "optimised_return": -res.cost,
+            "seconds": round(time.perf_counter() - t0, 2),
+            **res.summary(),
+        }
+        if best is None or res.cost < best.cost:
+            best = res
+    return best, runs
+
+
+def _mirror_of(starts: np.ndarray, i: int) -> int | None:
+    """The earlier start that is the reflection −s of start i, if any."""
+    for j in range(i):
+        if np.allclose(starts[j], -starts[i]):
+            return j
+    return None
+
+
+def compute_reference(task: str, variant: str = "nominal", vi_grid: PendulumGrid | None = None):
+    """The full reference record of (task, variant) (see ``docs/results/references.md``)."""
+    import lrsel
+
+    env = lrsel.load(task, variant)
+    spec = env.task.spec
+    domain = spec.domain
+    t_start = time.perf_counter()
+    record: dict = {
+        "task": task,
+        "variant": variant,
+        "fingerprint": fingerprint(task, variant),
+        "method_version": METHOD_VERSION,
+        "mujoco_version": mujoco.__version__,
+        "lrsel_version": lrsel.__version__,
+        "discount": spec.discount,
+        "starts": spec.initial_states.tolist(),
+        "method": (
+            "box-constrained iLQR on the MuJoCo control step (central finite differences, "
+            "one-sided at the control bounds), Levenberg-Marquardt regularisation, "
+            "backtracking line search on the closed-loop forward pass; the best of several "
+            "heuristic seeds per start; stored as the time-varying feedback policy "
+            "u = clip(u_bar + K (x - x_bar)) and evaluated on the dm_control env"
+        ),
+        "objectives": {},
+    }
+    starts = spec.initial_states
+    for objective, gamma in (("undiscounted", 1.0), ("discounted", spec.discount)):
+        problems = task_problems(env, gamma)
+        per_start, policies, convergence, extra = [], [], [], {}
+        for i, problem in enumerate(problems):
+            mirror = _mirror_of(starts, i)
+            if mirror is not None:
+                policy = policies[mirror].mirrored()
+                convergence.append({"mirror_of_start": mirror})
+            else:
+                if domain == "pendulum":
+                    swings = heuristic_swings(problem)
+                    extra["heuristics"] = {
+                        name: {"return": R, "params": p} for name, (R, p, _, _) in swings.items()
+                    }
+                    seeds = {name: (R, U) for name, (R, _, _, U) in swings.items()}
+                    best, runs = optimise_start(problem, seeds, max_iter=200, tol=1e-8)
+                else:
+                    seeds = arm_seeds(problem)
+                    best, runs = optimise_start(
+                        problem, seeds, max_iter=40, tol=1e-6, eps=(1e-4, 1e-3)
+                    )
+                convergence.append({"seeds": runs, "best_cost": best.cost})
+                policy = FeedbackPolicy(
+                    best.X,
+                    best.U,
+                    best.K,
+                    problem.dynamics.periodic_x,
+                    spec.action_low,
+                    spec.action_high,
+                )
+            policies.append(policy)
+            trial = run_trial(env, policy, i, gamma)
+            trial["optimiser_return"] = problem.trial_return(policy.X, policy.U)
+            per_start.append(trial)
+        if domain == "pendulum":
+            vi = value_iteration(problems[0], vi_grid)
+            key = OBJECTIVES[objective]
+            extra["value_iteration"] = {
+                **vi.summary(),
+                "gap_to_optimiser": per_start[0][key] - vi.greedy_return,
+                "relative_gap": (per_start[0][key] - vi.greedy_return) / abs(per_start[0][key]),
+            }
+        record["objectives"][objective] = {
+            "gamma": gamma,
+            "per_start": per_start,
+            "convergence": convergence,
+            "policies": [p.to_dict() for p in policies],
+            **extra,
+        }
+    record["zero"] = baselines.zero_trials(env, spec.discount)
+    record["random"] = baselines.random_trials(env, spec.discount)
+    record["seconds"] = round(time.perf_counter() - t_start, 1)
+    record["summary"] = summarise(record)
+    return record
+
+
+def summarise(record: dict) -> dict:
+    """The headline numbers: returns per start and their mean over the starts (the arm's
+    reference is the mean over its block of four corners)."""
+    und = record["objectives"]["undiscounted"]["per_start"]
+    dis = record["objectives"]["discounted"]["per_start"]
+    per = {
+        "optimum_return": [t["return"] for t in und],
+        "optimum_discounted_return": [t["discounted_return"] for t in dis],
+        "zero_return": [t["return"] for t in record["zero"]],
+        "zero_discounted_return": [t["discounted_return"] for t in record["zero"]],
+        "random_return": [t["return"] for t in record["random"]],
+        "random_discounted_return": [t["discounted_return"] for t in record["random"]],
+    }
+    out: dict = {key: float(np.mean(v)) for key, v in per.items()}
+    out["per_start"] = per
+    return out
+
+
+def reference_returns(
+    task: str, variant: str = "nominal", cache_dir: Path | None = None, force: bool = False
+) -> dict:
+    """The reference and baseline returns of (task, variant): ``optimum_return``,
+    ``optimum_discounted_return``, ``zero_*``, ``random_*`` (means over the starts) and
+    ``per_start`` lists. Read from the cache, or computed (minutes) and cached when missing,
+    stale (model, spec or method changed) or ``force``d."""
+    record = None if force else store.load(task, variant, cache_dir)
+    if record is None or record.get("fingerprint") != fingerprint(task, variant):
+        record = compute_reference(task, variant)
+        store.save(record, task, variant, cache_dir)
+    return {
+        **record["summary"],
+        "task": task,
+        "variant": variant,
+        "cached_in": str(store.cache_path(task, variant, cache_dir)),
+    }
+
+
+def normalised_score(R, R_zero, R_opt):
+    """(R − R_zero) / (R_opt − R_zero): 0 for the zero policy, 1 for the optimum;
+    broadcasts over arrays."""
+    R, R_zero, R_opt = (np.asarray(v, dtype=float) for v in (R, R_zero, R_opt))
+    return (R - R_zero) / (R_opt - R_zero)
