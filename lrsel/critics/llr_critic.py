@@ -17,7 +17,10 @@ following Grondman's ``LocLinReg`` critic update that the thesis used (Appendix 
 
 All of it is vectorised over the memory (no Python loop over samples). Memory replacement
 defaults to ``"oldest"``: the stored values follow a changing policy, so the oldest values
-are the most outdated; ``"redundancy"`` (Grondman's misfit rule) is available.
+are the most outdated. ``"redundancy"`` (Grondman's misfit rule) is available, but note that
+the inserted sample is the model's own prediction V(s), so its misfit score is 0 and, once the
+memory is full, it is the next one overwritten (the memory then stops taking new states —
+as in Grondman's code).
 """
 
 from __future__ import annotations

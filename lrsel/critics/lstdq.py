@@ -96,8 +96,7 @@ class LstdQCritic(LstdCritic):
         psi: np.ndarray,
     ) -> float:
         phi, phi_next = self._transition_features(s, s_next)
-        psi = as_vector(psi, self.n_w, "psi")
-        return self._update_q(phi, as_scalar(r, "r"), phi_next, bool(terminal), psi)
+        return self.update(phi, r, phi_next, terminal, psi=psi)
 
     def update(  # type: ignore[override]
         self,
