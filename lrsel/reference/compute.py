@@ -99,7 +99,7 @@ def arm_seeds(problem: TrialProblem, stride: int = 3, t_max: int = 40, keep: int
     full = np.concatenate([[0.0], problem.x0])[None].repeat(len(pairs), axis=0)
     states, _ = f._pool.rollout(f.model, f.data, full, ctrl)
     X = np.concatenate([full[:, None, 1:], states[:, f.n_sub - 1 :: f.n_sub, 1:]], axis=1)
-    R = np.array([problem.trial_return(x, u) for x, u in zip(X, seqs)])
+    R = problem.batch_returns(X, seqs)
     best = np.argsort(-R)[:keep]
     return {f"towards_t{pairs[i][0]}_{pairs[i][1]}": (float(R[i]), seqs[i]) for i in best}
 

@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from lrsel.reference.lqr import discounted_lqr
-from lrsel.reference.problem import TrialProblem, discounted_sum
+from lrsel.reference.problem import TrialProblem
 from lrsel.rewards import wrap_angle
 
 CATCH_ANGLES = (0.2, 0.4, 0.6, 0.8, 1.0, 1.2)  # θ_c in rad
@@ -40,10 +40,6 @@ def pendulum_energy_terms(model: mujoco.MjModel) -> tuple[float, float]:
     mujoco.mj_fullM(model, d, M)
     mgl = float(model.body_mass[1] * -model.opt.gravity[2] * np.linalg.norm(model.body_ipos[1]))
     return float(M[0, 0]), mgl
-
-
-def _returns(problem: TrialProblem, X: np.ndarray, U: np.ndarray) -> np.ndarray:
-    return np.array([discounted_sum(problem.rewards(x, u)[0], problem.gamma) for x, u in zip(X, U)])
 
 
 def _catching(problem: TrialProblem, theta_c: np.ndarray, swing):
@@ -74,7 +70,7 @@ def search_bang_bang(problem: TrialProblem, reversals: int, stride: int = 2, t_m
 
         x0 = np.repeat(problem.x0[None], len(cands), axis=0)
         X, U = problem.dynamics.closed_loop(x0, _catching(problem, tc, swing), problem.horizon)
-        R = _returns(problem, X, U)
+        R = problem.batch_returns(X, U)
         i = int(np.argmax(R))
         return R[i], cands[i], X[i], U[i]
 
@@ -117,7 +113,7 @@ def search_energy_pumping(problem: TrialProblem):
 
     x0 = np.repeat(problem.x0[None], len(cands), axis=0)
     X, U = problem.dynamics.closed_loop(x0, _catching(problem, cands[:, 2], swing), problem.horizon)
-    R = _returns(problem, X, U)
+    R = problem.batch_returns(X, U)
     i = int(np.argmax(R))
     params = {"k_E": float(cands[i, 0]), "E_ref": float(cands[i, 1]), "theta_catch": cands[i, 2]}
     return float(R[i]), params, X[i], U[i]

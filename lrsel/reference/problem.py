@@ -56,6 +56,10 @@ class TrialProblem:
         r, _ = self.rewards(X, U)
         return discounted_sum(r, self.gamma if gamma is None else gamma)
 
+    def batch_returns(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """R of each trajectory of a batch, X (b, N+1, nx), U (b, N, nu)."""
+        return np.array([self.trial_return(x, u) for x, u in zip(X, U, strict=True)])
+
     def cost_derivatives(
         self, X: np.ndarray, U: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
