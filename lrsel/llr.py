@@ -131,6 +131,9 @@ class SampleMemory:
         self._Xw = np.zeros((N, n), order="F")  # scaled inputs, column-major for a fast gemv
         self._sqn = np.full(N, np.inf)  # |W x_i|², +inf on empty slots so they are never picked
         self._dist = np.empty(N)
+        self._linear = ~self._periodic
+        self._periodic_cols = np.flatnonzero(self._periodic).tolist()
+        self._col, self._col2 = np.empty(N), np.empty(N)
         self.size = 0
         self._next = 0  # ring pointer of the "oldest" rule
 
@@ -163,7 +166,8 @@ class SampleMemory:
         self.score[i] = score
         xw = x * self.scaling
         self._Xw[i] = xw
-        self._sqn[i] = xw @ xw
+        xw_lin = xw[self._linear] if self.any_periodic else xw
+        self._sqn[i] = xw_lin @ xw_lin  # periodic inputs are handled apart in nearest()
         if self.size < self.capacity:
             self.size += 1
         self._next = (i + 1) % self.capacity
@@ -173,21 +177,29 @@ class SampleMemory:
         """Indices of the ``min(k, size)`` stored inputs nearest to ``x`` (unordered).
 
         Vectorised over the memory: ``‖W x_i‖² - 2 (W x_i)·(W x)`` with cached norms and
-        ``argpartition``; with periodic inputs the wrapped differences are formed explicitly.
+        ``argpartition``. Periodic inputs are left out of that product and add their wrapped
+        squared differences column by column (one column of N values each).
         """
         kk = min(k, self.size)
         if kk == self.size:
             return np.arange(kk)
         dist = self._dist
+        xw = x * self.scaling
         if self.any_periodic:
-            D = self._Xw - x * self.scaling
-            P = self._period_w[self._periodic]
-            D[:, self._periodic] = (D[:, self._periodic] + 0.5 * P) % P - 0.5 * P
-            np.einsum("ij,ij->i", D, D, out=dist)
-            dist[self.size :] = np.inf
-        else:
-            np.dot(self._Xw, x * (-2.0 * self.scaling), out=dist)
-            dist += self._sqn
+            xw[self._periodic] = 0.0
+        np.dot(self._Xw, xw * -2.0, out=dist)
+        dist += self._sqn
+        if self.any_periodic:
+            d, scratch = self._col, self._col2
+            for j in self._periodic_cols:
+                period = self._period_w[j]
+                np.subtract(self._Xw[:, j], x[j] * self.scaling[j], out=d)
+                np.abs(d, out=d)
+                np.fmod(d, period, out=d)
+                np.subtract(period, d, out=scratch)
+                np.minimum(d, scratch, out=d)
+                d *= d
+                dist += d
         return np.argpartition(dist, kk - 1)[:kk]
 
 

@@ -16,7 +16,10 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from lrsel.agents import agent_class
+from lrsel.analysis import read_repetitions
 from lrsel.experiment import RunConfig, run_experiment
 from lrsel.plotting import plot_runs
 from lrsel.spec import load_spec
@@ -73,6 +76,161 @@ def run_study(study: Study, root: Path, reps: int, workers: int | None, seed: in
     return run_experiment(config, out, workers=workers, progress=True)
 
 
+def metrics(run_dir: Path) -> dict:
+    """Extra figures of one study from its per-repetition CSVs."""
+    reps = read_repetitions(run_dir)
+    ret = reps["return"]
+    tail = max(1, int(round(0.1 * ret.shape[1])))
+    summary = json.loads((run_dir / "summary.json").read_text())
+    return {
+        **summary,
+        "early_return": float(ret[:, :10].mean()),
+        "final_terminated": float(reps["terminated"][:, -tail:].mean()),
+        "final_min_return": float(ret[:, -tail:].min()),
+    }
+
+
+def fmt_s(x: float) -> str:
+    return f"{x:.0f} s ({x / 60:.1f} min)"
+
+
+CMD = "python scripts/reproduce_vgbp.py"
+
+
+def claims(m: dict[str, dict]) -> list[tuple[str, str, str, str]]:
+    """(thesis claim, our measurement, verdict, how measured) rows; verdicts follow from
+    the numbers by the stated rule."""
+    rows = []
+
+    def have(*names: str) -> bool:
+        return all(n in m for n in names)
+
+    if have("pendulum_vgbp-lstd"):
+        t = m["pendulum_vgbp-lstd"]["interaction_s_to_90pct"]
+        rows.append((
+            "VGBP-LSTD learns the swing-up in under one minute of interaction (6-7-1)",
+            f"90 % of its learning after {fmt_s(t)}; final return "
+            f"{m['pendulum_vgbp-lstd']['final_return']:.0f}",
+            "reproduced" if t < 60 else "differs", "pendulum_vgbp-lstd",
+        ))  # fmt: skip
+    if have("pendulum_vgbp-llr"):
+        t = m["pendulum_vgbp-llr"]["interaction_s_to_90pct"]
+        rows.append((
+            "VGBP-LLR converges in about 3 minutes (6-7-1)",
+            f"90 % of its learning after {fmt_s(t)}; final return "
+            f"{m['pendulum_vgbp-llr']['final_return']:.0f}",
+            "reproduced" if 90 <= t <= 300 else "differs", "pendulum_vgbp-llr",
+        ))  # fmt: skip
+    if have("pendulum_vgbp-lstd", "pendulum_vgbp-llr"):
+        a, b = m["pendulum_vgbp-lstd"], m["pendulum_vgbp-llr"]
+        ok = (
+            a["final_return"] > b["final_return"]
+            and a["interaction_s_to_90pct"] < b["interaction_s_to_90pct"]
+        )
+        rows.append((
+            "With an LSTD critic VGBP learns faster and finds a better policy than with LLR"
+            " (6-7-1)",
+            f"final {a['final_return']:.0f} vs {b['final_return']:.0f}; 90 % after "
+            f"{a['interaction_s_to_90pct']:.0f} s vs {b['interaction_s_to_90pct']:.0f} s",
+            "reproduced" if ok else "differs", "pendulum_vgbp-lstd, pendulum_vgbp-llr",
+        ))  # fmt: skip
+    if have("pendulum_q0.001", "pendulum_vgbp-lstd"):
+        a, b = m["pendulum_q0.001"], m["pendulum_vgbp-lstd"]
+        ok = a["final_return"] < b["final_return"] and a["final_success_rate"] < 0.5 * max(
+            b["final_success_rate"], 1e-9
+        )
+        rows.append((
+            "A0 = 1e-3 I overfits and the agent does not learn the swing-up (7-1-1, Fig. 7-1a)",
+            f"final return {a['final_return']:.0f} (q=0.5: {b['final_return']:.0f}); success "
+            f"{100 * a['final_success_rate']:.0f} % (q=0.5: {100 * b['final_success_rate']:.0f} %)",
+            "reproduced" if ok else "differs", "pendulum_q0.001",
+        ))  # fmt: skip
+    if have("pendulum_q10", "pendulum_vgbp-lstd"):
+        a, b = m["pendulum_q10"], m["pendulum_vgbp-lstd"]
+        ok = (
+            a["interaction_s_to_90pct"] > b["interaction_s_to_90pct"]
+            or a["early_return"] < b["early_return"]
+        )
+        rows.append((
+            "A too large A0 learns slowly (7-1-1, Fig. 7-2)",
+            f"q=10: mean return over the first 10 trials {a['early_return']:.0f} "
+            f"(q=0.5: {b['early_return']:.0f}); 90 % after {a['interaction_s_to_90pct']:.0f} s "
+            f"(q=0.5: {b['interaction_s_to_90pct']:.0f} s)",
+            "reproduced" if ok else "differs", "pendulum_q10",
+        ))  # fmt: skip
+    lams = ["pendulum_lam0", "pendulum_vgbp-lstd", "pendulum_lam0.6", "pendulum_lam0.85"]
+    if have(*lams):
+        finals = [m[n]["final_return"] for n in lams]
+        early = [m[n]["early_return"] for n in lams]
+        best = ["0", "0.3", "0.6", "0.85"][int(np.argmax(finals))]
+        rows.append((
+            "λ ≈ 0.3 is the best trace decay (7-1-2, Fig. 7-3)",
+            "final returns for λ = 0, 0.3, 0.6, 0.85: " + ", ".join(f"{f:.0f}" for f in finals),
+            "reproduced" if best == "0.3" else f"differs (best λ = {best})", "pendulum_lam*",
+        ))  # fmt: skip
+        rows.append((
+            "A higher λ learns faster at first (7-1-2)",
+            "mean return over the first 10 trials: " + ", ".join(f"{e:.0f}" for e in early),
+            "reproduced" if early[3] > early[0] else "differs", "pendulum_lam*",
+        ))  # fmt: skip
+        rows.append((
+            "λ = 0.85 lowers the final performance (7-1-2)",
+            f"final {finals[3]:.0f} vs {finals[1]:.0f} at λ = 0.3",
+            "reproduced" if finals[3] < finals[1] else "differs", "pendulum_lam0.85",
+        ))  # fmt: skip
+    if have("arm_vgbp-lstd"):
+        a = m["arm_vgbp-lstd"]
+        rows.append((
+            "VGBP steers the arm close to its centre position (6-7-4, Fig. 6-7)",
+            f"both joints within 0.1 rad at the end in {100 * a['final_success_rate']:.0f} % of "
+            f"the final trials; final block return {a['final_return']:.0f}",
+            "reproduced" if a["final_success_rate"] >= 0.5 else "differs", "arm_vgbp-lstd",
+        ))  # fmt: skip
+        rows.append((
+            "VGBP occasionally steers the arm out of the feasible region (6-7-4)",
+            f"{100 * a['final_terminated']:.1f} % of the final trials terminate; worst final "
+            f"return {a['final_min_return']:.0f}",
+            "reproduced" if a["final_terminated"] > 0 else "differs (never leaves)",
+            "arm_vgbp-lstd",
+        ))  # fmt: skip
+    if have("arm_vgbp-lstd", "arm_vgbp-lstd_next-state"):
+        a, b = m["arm_vgbp-lstd"], m["arm_vgbp-lstd_next-state"]
+        rows.append((
+            "The first-order action overshoots near the centre; maximising over the predicted "
+            "next state removes it (7-2-3, Fig. 7-5)",
+            f"final return first-order {a['final_return']:.0f}, "
+            f"next-state {b['final_return']:.0f}; success "
+            f"{100 * a['final_success_rate']:.0f} % vs {100 * b['final_success_rate']:.0f} %",
+            "reproduced" if b["final_return"] > a["final_return"] else "differs",
+            "arm_vgbp-lstd, arm_vgbp-lstd_next-state",
+        ))  # fmt: skip
+    return rows
+
+
+def write_report(m: dict[str, dict], reps: int, path: Path) -> None:
+    lines = [
+        "# VGBP: our measurements beside the thesis' claims",
+        "",
+        f"Generated by `{CMD}` ({reps} repetitions per study; runs under `runs/reproduce_vgbp/`).",
+        "Learning speed is the interaction time until the mean curve has come 90 % of the way",
+        "from its first-trial value to its final value (mean of the last 10 % of trials).",
+        "",
+        "| thesis claim | measured | verdict | study |",
+        "|---|---|---|---|",
+    ]
+    lines += [f"| {c} | {v} | {d} | `{s}` |" for c, v, d, s in claims(m)]
+    lines += ["", "## All studies", "", "| study | final return (95 % CI) | 90 % after | success |",
+              "|---|---|---|---|"]  # fmt: skip
+    for name, x in m.items():
+        lo, hi = x["final_return_ci95"]
+        lines.append(
+            f"| `{name}` | {x['final_return']:.0f} ({lo:.0f} .. {hi:.0f}) | "
+            f"{fmt_s(x['interaction_s_to_90pct'])} | {100 * x['final_success_rate']:.0f} % |"
+        )
+    lines += ["", "Figures: `docs/results/figures/vgbp_*.png`.", ""]
+    path.write_text("\n".join(lines))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--reps", type=int, default=20)
@@ -112,8 +270,11 @@ def main() -> None:
         if len(dirs) == len(names):
             plot_runs(dirs, figures / fig, labels)
             print(f"wrote {figures / fig}")
-    (args.out / "results.json").write_text(json.dumps(results, indent=2))
-    print(f"wrote {args.out / 'results.json'}")
+    measured = {n: metrics(args.out / n) for n in results}
+    (args.out / "results.json").write_text(json.dumps(measured, indent=2))
+    report = Path("docs/results/vgbp.md")
+    write_report(measured, args.reps, report)
+    print(f"wrote {report}")
 
 
 if __name__ == "__main__":

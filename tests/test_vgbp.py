@@ -25,16 +25,16 @@ def zoh(dt: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 class QuadraticValue:
-    """V(s) = −sᵀ S s, the exact value of the discounted LQR problem."""
+    """V(s) = −sᵀ S s, the exact value of the discounted LQR problem (one state or a batch)."""
 
     def __init__(self, S):
         self.S = S
 
-    def value_and_gradient(self, s):
-        return float(-s @ self.S @ s), -2.0 * self.S @ s
+    def value(self, s):
+        return -np.einsum("...i,ij,...j->...", s, self.S, s)
 
     def gradient(self, s):
-        return -2.0 * self.S @ s
+        return -2.0 * s @ self.S
 
 
 def lqr(dt: float, gamma: float, Q: np.ndarray, P: np.ndarray):
@@ -79,7 +79,7 @@ def test_first_order_form_approaches_lqr_as_the_period_shrinks():
             [first_order_action(-2 * S @ e, B, np.diag(P), gamma) for e in np.eye(2)]
         )
         errors.append(np.linalg.norm(fo_gain - gain) / np.linalg.norm(gain))
-    assert all(e2 < e1 for e1, e2 in zip(errors, errors[1:]))
+    assert np.all(np.diff(errors) < 0)
     assert errors[-1] < 0.05 and errors[0] > 3 * errors[-1]
     slope = np.polyfit(np.log(periods), np.log(errors), 1)[0]
     assert 0.7 < slope < 1.3, errors

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import replace
 
 import numpy as np
 
@@ -67,7 +66,8 @@ class ProcessModel:
         """
         x = np.concatenate([s, a])
         if fit is not None and fit.residuals is not None:
-            fit = replace(fit, y=fit.beta[:, :-1] @ x + fit.beta[:, -1])
+            y = fit.beta[:, :-1] @ x + fit.beta[:, -1]
+            fit = LlrFit(y, fit.beta, fit.blocks, fit.indices, fit.status, fit.residuals)
         self.llr.add(x, self.increment(s, s_next), fit)
 
     def local(

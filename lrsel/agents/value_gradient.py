@@ -18,7 +18,6 @@ s' = β_s s + β_a a + β_b (eq. 6-29):
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import minimize
 
 from lrsel.rewards import QuadraticReward
 
@@ -41,30 +40,53 @@ def next_state_action(
     low: np.ndarray,
     high: np.ndarray,
     start: np.ndarray | None = None,
+    grid_points: int = 5,
+    newton_steps: int = 4,
 ) -> np.ndarray:
     """argmax over a ∈ [low, high] of R(ŝ', a) + γ V(ŝ'), ŝ' = β_s s + β_a a + β_b.
 
-    ``critic`` provides ``value_and_gradient(s)``. The termination penalty of the reward is
-    not part of the objective (it is a jump, not a cost the solver can follow).
+    ``critic`` provides ``value`` and ``gradient`` for a batch of states. The objective is
+    evaluated at once on a grid of ``grid_points`` per action dimension plus ``start`` (V
+    need not be concave, so a local method alone can stop on the wrong side); then up to
+    ``newton_steps`` clipped Newton steps with a finite-difference Hessian (exact for a
+    quadratic objective) refine the best candidate, each kept only if it improves. The
+    termination penalty of the reward is not part of the objective (a jump, not a slope).
     """
     base = beta_s @ s + beta_b
     Q, P = reward.Q, reward.P
+    m = len(low)
 
-    def negative_q(a: np.ndarray) -> tuple[float, np.ndarray]:
-        x = base + beta_a @ a
-        v, dv = critic.value_and_gradient(x)
-        xw = reward.wrap(x)
-        q = -(xw * xw) @ Q - (a * a) @ P + gamma * v
-        dq = beta_a.T @ (-2.0 * Q * xw + gamma * dv) - 2.0 * P * a
-        return -float(q), -dq
+    def objective(A: np.ndarray) -> np.ndarray:
+        X = base + A @ beta_a.T
+        Xw = reward.wrap(X)
+        return -(Xw * Xw) @ Q - (A * A) @ P + gamma * np.asarray(critic.value(X))
 
-    starts = [np.clip(start, low, high)] if start is not None else []
-    starts += [low.copy(), high.copy()]
-    best_a, best_f = None, np.inf
-    for a0 in starts:
-        res = minimize(
-            negative_q, a0, jac=True, method="L-BFGS-B", bounds=list(zip(low, high, strict=True))
-        )
-        if res.fun < best_f:
-            best_a, best_f = res.x, res.fun
-    return best_a
+    def gradient(A: np.ndarray) -> np.ndarray:
+        X = base + A @ beta_a.T
+        dv = critic.gradient(X)
+        return (-2.0 * Q * reward.wrap(X) + gamma * dv) @ beta_a - 2.0 * P * A
+
+    axes = [np.linspace(lo, hi, grid_points) for lo, hi in zip(low, high, strict=True)]
+    cands = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, m)
+    if start is not None:
+        cands = np.vstack([np.clip(start, low, high), cands])
+    q = objective(cands)
+    best = int(np.argmax(q))
+    a, f = cands[best], q[best]
+    h = 1e-6 * (high - low)
+    probe = np.vstack([np.zeros(m), np.diag(h)])
+    for _ in range(newton_steps):
+        dq = gradient(a + probe)
+        g = dq[0]
+        H = (dq[1:] - g) / h[:, None]
+        H = 0.5 * (H + H.T)
+        try:
+            step = -np.linalg.solve(H, g) if np.all(np.linalg.eigvalsh(H) < 0) else g * 0.0
+        except np.linalg.LinAlgError:
+            break
+        a_new = np.clip(a + step, low, high)
+        f_new = objective(a_new[None])[0]
+        if not f_new > f:
+            break
+        a, f = a_new, f_new
+    return a

@@ -107,9 +107,10 @@ class VgbpAgent(Agent):
         """φ(s) and ∂φ/∂s of a linear critic, computed once per state and reused: the
         φ(s') of one step's critic update is the φ(s) of the next, and its Jacobian
         gives the action's value gradient."""
-        if self._feat_state is None or not np.array_equal(s, self._feat_state):
+        key = self._feat_state
+        if key is None or not (key is s or (key == s).all()):
             self._feat = self.critic.features.phi_and_jacobian(s)
-            self._feat_state = np.array(s)
+            self._feat_state = s
         return self._feat
 
     def value_gradient(self, s: np.ndarray) -> np.ndarray:
