@@ -46,10 +46,46 @@ def trial_success(states: np.ndarray, spec, steps_held: int) -> bool:
     return bool(np.all(np.abs(tail) < spec.success.tolerance))
 
 
-def run_repetition(config: RunConfig, rep: int, on_trial=None) -> list[tuple]:
+@dataclass
+class TrialRecord:
+    """What one trial did, step by step, for observers (e.g. the rerun stream).
+
+    Arrays have one row per control step k = 0 .. steps−1: ``states`` the true task state
+    s(k+1) after the step, ``observations`` what the agent saw, ``actions`` the actions the
+    environment applied (clipped), ``greedy_actions`` the agent's action before exploration
+    (NaN if the agent has none), ``rewards`` r(k+1), ``qpos`` the full MuJoCo positions.
+    ``start_state`` is s(0).
+    """
+
+    trial: int
+    start_state: np.ndarray
+    states: np.ndarray
+    observations: np.ndarray
+    actions: np.ndarray
+    greedy_actions: np.ndarray
+    rewards: np.ndarray
+    qpos: np.ndarray
+    row: tuple
+
+
+class RunObserver:
+    """Receives a repetition as it runs. Override what you need; the runner calls
+    ``start`` once, ``end_trial`` after every trial, ``close`` at the end (also on errors)."""
+
+    def start(self, config: RunConfig, rep: int, env, agent) -> None: ...
+
+    def end_trial(self, record: TrialRecord, env, agent) -> None: ...
+
+    def close(self) -> None: ...
+
+
+def run_repetition(
+    config: RunConfig, rep: int, on_trial=None, observer: RunObserver | None = None
+) -> list[tuple]:
     """Run repetition ``rep`` of ``config``; return one CSV row per trial (``CSV_COLUMNS``).
 
-    ``on_trial()`` is called after every trial (progress reporting).
+    ``on_trial()`` is called after every trial (progress reporting); ``observer`` receives
+    every trial's ``TrialRecord`` (step buffers are only kept when there is one).
     """
     spec = load_spec(config.task)
     env_seq, agent_seq = repetition_seeds(config.seed, config.reps)[rep].spawn(2)
@@ -59,37 +95,60 @@ def run_repetition(config: RunConfig, rep: int, on_trial=None) -> list[tuple]:
     period = env.control_timestep()
     steps_held = int(round(spec.success.hold_time / period)) if spec.success else 0
     max_steps = int(round(spec.time_limit / period))
-    states = np.empty((max_steps, spec.state_dim))
+    n, m = spec.state_dim, spec.action_dim
+    states = np.empty((max_steps, n))
+    if observer is not None:
+        nq = env.physics.model.nq
+        obs_buf, act_buf = np.empty((max_steps, n)), np.empty((max_steps, m))
+        greedy_buf, rew_buf = np.empty((max_steps, m)), np.empty(max_steps)
+        qpos_buf = np.empty((max_steps, nq))
+        observer.start(config, rep, env, agent)
 
     rows = []
-    for trial in range(config.trials):
-        t0 = time.perf_counter()
-        ts = env.reset()
-        s = ts.observation["state"]
-        agent.begin_trial(s)
-        ret = disc_ret = 0.0
-        discount = 1.0
-        k = 0
-        while True:
-            a = agent.act(s)
-            ts = env.step(a)
-            s_next = ts.observation["state"]
-            terminal = ts.last() and ts.discount == 0.0
-            agent.observe(s, a, ts.reward, s_next, terminal)
-            ret += ts.reward
-            disc_ret += discount * ts.reward
-            discount *= gamma
-            states[k] = env.task.last_state
-            k += 1
-            s = s_next
-            if ts.last():
-                break
-        agent.end_trial()
-        success = trial_success(states[:k], spec, steps_held) and not terminal
-        wall = round(time.perf_counter() - t0, 6)
-        rows.append((trial, ret, disc_ret, k, int(terminal), int(success), wall))
-        if on_trial is not None:
-            on_trial()
+    try:
+        for trial in range(config.trials):
+            t0 = time.perf_counter()
+            ts = env.reset()
+            s = ts.observation["state"]
+            s0 = env.task.last_state.copy()
+            agent.begin_trial(s)
+            ret = disc_ret = 0.0
+            discount = 1.0
+            k = 0
+            while True:
+                a = agent.act(s)
+                ts = env.step(a)
+                s_next = ts.observation["state"]
+                terminal = ts.last() and ts.discount == 0.0
+                agent.observe(s, a, ts.reward, s_next, terminal)
+                ret += ts.reward
+                disc_ret += discount * ts.reward
+                discount *= gamma
+                states[k] = env.task.last_state
+                if observer is not None:
+                    obs_buf[k], act_buf[k], rew_buf[k] = s_next, env.task.applied_action, ts.reward
+                    greedy_buf[k] = getattr(agent, "last_greedy_action", np.nan)
+                    qpos_buf[k] = env.physics.data.qpos
+                k += 1
+                s = s_next
+                if ts.last():
+                    break
+            agent.end_trial()
+            success = trial_success(states[:k], spec, steps_held) and not terminal
+            wall = round(time.perf_counter() - t0, 6)
+            row = (trial, ret, disc_ret, k, int(terminal), int(success), wall)
+            rows.append(row)
+            if observer is not None:
+                record = TrialRecord(
+                    trial, s0, states[:k].copy(), obs_buf[:k].copy(), act_buf[:k].copy(),
+                    greedy_buf[:k].copy(), rew_buf[:k].copy(), qpos_buf[:k].copy(), row,
+                )  # fmt: skip
+                observer.end_trial(record, env, agent)
+            if on_trial is not None:
+                on_trial()
+    finally:
+        if observer is not None:
+            observer.close()
     return rows
 
 

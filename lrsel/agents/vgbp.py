@@ -136,6 +136,7 @@ class VgbpAgent(Agent):
 
     def act(self, s: np.ndarray) -> np.ndarray:
         a = self.greedy_action(s)
+        self.last_greedy_action = a
         self._step += 1
         if self.greedy or (self._step - 1) % self.p["explore_every"] != 0:
             return a
