@@ -33,35 +33,36 @@ class Study:
     task: str
     agent: str
     trials: int
+    reps: int
     overrides: dict[str, str] = field(default_factory=dict)
 
 
-def studies(pend_trials: int, arm_trials: int) -> list[Study]:
+def studies(pend_trials: int, arm_trials: int, reps: int, sweep_reps: int, arm_reps: int):
     out = [
-        Study("pendulum_vgbp-lstd", PEND, "vgbp-lstd", pend_trials),
-        Study("pendulum_vgbp-llr", PEND, "vgbp-llr", pend_trials),
-        Study("pendulum_vgbp-td", PEND, "vgbp-td", pend_trials),
+        Study("pendulum_vgbp-lstd", PEND, "vgbp-lstd", pend_trials, reps),
+        Study("pendulum_vgbp-llr", PEND, "vgbp-llr", pend_trials, reps),
+        Study("pendulum_vgbp-td", PEND, "vgbp-td", pend_trials, reps),
     ]
     out += [
-        Study(f"pendulum_q{q}", PEND, "vgbp-lstd", pend_trials, {"q": q})
+        Study(f"pendulum_q{q}", PEND, "vgbp-lstd", pend_trials, sweep_reps, {"q": q})
         for q in ("0.001", "0.01", "0.1", "1", "10")
     ]
     out += [
-        Study(f"pendulum_lam{lam}", PEND, "vgbp-lstd", pend_trials, {"lam": lam})
+        Study(f"pendulum_lam{lam}", PEND, "vgbp-lstd", pend_trials, sweep_reps, {"lam": lam})
         for lam in ("0", "0.6", "0.85")
     ]
+    next_state = {"action_form": "next_state"}
     out += [
-        Study("arm_vgbp-lstd", ARM, "vgbp-lstd", arm_trials),
-        Study(
-            "arm_vgbp-lstd_next-state", ARM, "vgbp-lstd", arm_trials, {"action_form": "next_state"}
-        ),
+        Study("arm_vgbp-lstd", ARM, "vgbp-lstd", arm_trials, arm_reps),
+        Study("arm_vgbp-lstd_next-state", ARM, "vgbp-lstd", arm_trials, arm_reps, next_state),
     ]
     return out
 
 
-def run_study(study: Study, root: Path, reps: int, workers: int | None, seed: int) -> dict:
+def run_study(study: Study, root: Path, workers: int | None, seed: int) -> dict:
     out = root / study.name
     summary = out / "summary.json"
+    reps = study.reps
     if summary.is_file():
         data = json.loads(summary.read_text())
         if data["reps"] == reps and data["trials"] == study.trials:
