@@ -24,7 +24,7 @@ from lrsel.reference.policy import FeedbackPolicy, physics_state, run_trial
 from lrsel.reference.problem import TrialProblem
 from lrsel.reference.value_iteration import PendulumGrid, value_iteration
 
-METHOD_VERSION = 1  # bump when the method changes; cached records of other versions are stale
+METHOD_VERSION = 2  # bump when the method changes; cached records of other versions are stale
 OBJECTIVES = {"undiscounted": "return", "discounted": "discounted_return"}
 
 
@@ -88,17 +88,13 @@ def _task_index(env) -> np.ndarray:
 def arm_seeds(problem: TrialProblem, stride: int = 3, t_max: int = 40, keep: int = 2):
     """Open-loop seeds for a regulator: full torque towards the centre on joint i for t_i
     steps, then zero; (t1, t2) searched on a grid by batched rollouts; the ``keep`` best."""
-    f = problem.dynamics
     s0 = problem.task_states(problem.x0)[0::2]
     towards = -np.sign(s0) * problem.u_high
     times = np.arange(stride, t_max + 1, stride)
     pairs = [(a, b) for a in times for b in times]
     k = np.arange(problem.horizon)[:, None]
     seqs = np.array([np.where(k < np.array(p), towards, 0.0) for p in pairs])
-    ctrl = np.repeat(seqs, f.n_sub, axis=1)
-    full = np.concatenate([[0.0], problem.x0])[None].repeat(len(pairs), axis=0)
-    states, _ = f._pool.rollout(f.model, f.data, full, ctrl)
-    X = np.concatenate([full[:, None, 1:], states[:, f.n_sub - 1 :: f.n_sub, 1:]], axis=1)
+    X = problem.dynamics.rollout_batch(np.repeat(problem.x0[None], len(pairs), axis=0), seqs)
     R = problem.batch_returns(X, seqs)
     best = np.argsort(-R)[:keep]
     return {f"towards_t{pairs[i][0]}_{pairs[i][1]}": (float(R[i]), seqs[i]) for i in best}

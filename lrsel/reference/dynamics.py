@@ -80,13 +80,16 @@ class ControlStep:
         mujoco.mj_step(self.model, d, self.n_sub)
         return np.concatenate([d.qpos, d.qvel])
 
+    def rollout_batch(self, X0: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """Open-loop states (b, N+1, nx) from starts X0 (b, nx) under controls U (b, N, nu)."""
+        full = np.concatenate([np.zeros((X0.shape[0], 1)), X0], axis=1)
+        ctrl = np.repeat(U, self.n_sub, axis=1)
+        states, _ = self._pool.rollout(self.model, self.data, full, ctrl)
+        return np.concatenate([X0[:, None], states[:, self.n_sub - 1 :: self.n_sub, 1:]], axis=1)
+
     def rollout(self, x0: np.ndarray, U: np.ndarray) -> np.ndarray:
         """Open-loop states x(0..N) for controls U of shape (N, nu), in one rollout call."""
-        full = np.concatenate([[0.0], x0])[None]
-        ctrl = np.repeat(U, self.n_sub, axis=0)[None]
-        states, _ = self._pool.rollout(self.model, self.data, full, ctrl)
-        X = states[0, self.n_sub - 1 :: self.n_sub, 1:]
-        return np.vstack([x0[None], X])
+        return self.rollout_batch(np.asarray(x0, dtype=float)[None], U[None])[0]
 
     def jacobians(
         self, X: np.ndarray, U: np.ndarray, eps_x: float = 1e-6, eps_u: float = 1e-6

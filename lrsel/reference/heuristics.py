@@ -19,7 +19,7 @@ from lrsel.reference.lqr import discounted_lqr
 from lrsel.reference.problem import TrialProblem
 from lrsel.rewards import wrap_angle
 
-CATCH_ANGLES = (0.2, 0.4, 0.6, 0.8, 1.0, 1.2)  # θ_c in rad
+CATCH_ANGLES = (0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.4)  # θ_c in rad
 
 
 def upright_lqr(problem: TrialProblem) -> np.ndarray:
@@ -100,7 +100,7 @@ def search_energy_pumping(problem: TrialProblem):
     (overshooting helps against the damping). Returns (return, params, X, U)."""
     J, mgl = pendulum_energy_terms(problem.dynamics.model)
     u_max = float(problem.u_high[0])
-    gains = u_max / (mgl * np.logspace(-2, 1, 10))  # full voltage at |ΔE ω| = mgl·{0.01..10}
+    gains = u_max / (mgl * np.logspace(-2, 2, 13))  # full voltage at |ΔE ω| = mgl·{0.01..100}
     offsets = np.linspace(0.0, 0.3, 4) * mgl
     cands = np.array([[g, e, tc] for g in gains for e in offsets for tc in CATCH_ANGLES])
 

@@ -122,8 +122,9 @@ def ilqr(
     accept: float = 1e-4,
     eps: tuple[float, float] = (1e-6, 1e-6),
 ) -> ILQRResult:
-    """Minimise J = −R from the initial controls ``U0`` (N, nu); stops when an accepted step
-    improves J by less than ``tol`` relative, or when no step is accepted at μ ≥ 1e8.
+    """Minimise J = −R from the initial controls ``U0`` (N, nu); converged when an accepted
+    step improves J by less than ``tol`` relative or no descent is predicted; stalled
+    (``converged`` False) when no step is accepted even at μ = 1e8.
     ``eps`` = (ε_x, ε_u), the finite-difference steps of the Jacobians."""
     f = problem.dynamics
     U = np.clip(np.asarray(U0, dtype=float), problem.u_low, problem.u_high)
@@ -157,8 +158,8 @@ def ilqr(
                 if expected <= 0 or max_ff < 1e-9:
                     break
                 mu = max(mu * 10, 1e-6)
-        if not accepted:
-            converged = True
+        if not accepted:  # converged unless the step was refused at the largest μ
+            converged = mu < 1e8
             break
         rel = (J - Jn) / max(abs(J), 1e-12)
         X, U, J = Xn, Un, Jn

@@ -1,0 +1,41 @@
+"""Compute the optimal-control references of every task (nominal variant unless given) and
+print them as the Markdown table of docs/results/references.md.
+
+    python scripts/compute_references.py [--variant V] [--out DIR] [--force] [TASK ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from lrsel.reference import reference_returns
+from lrsel.reference.store import load
+from lrsel.spec import task_names
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("tasks", nargs="*")
+    p.add_argument("--variant", default="nominal")
+    p.add_argument("--out", type=Path, default=None)
+    p.add_argument("--force", action="store_true")
+    args = p.parse_args()
+    print("| task | optimum R | optimum R_γ | zero R | zero R_γ | random R | random R_γ | s |")
+    print("|---|---|---|---|---|---|---|---|")
+    for task in args.tasks or task_names():
+        ref = reference_returns(task, args.variant, args.out, force=args.force)
+        keys = (
+            "optimum_return",
+            "optimum_discounted_return",
+            "zero_return",
+            "zero_discounted_return",
+            "random_return",
+            "random_discounted_return",
+        )
+        seconds = load(task, args.variant, args.out)["seconds"]
+        print(f"| {task} | " + " | ".join(f"{ref[k]:.1f}" for k in keys) + f" | {seconds} |")
+
+
+if __name__ == "__main__":
+    main()
