@@ -14,7 +14,7 @@ from lrsel.analysis import AGGREGATE_COLUMNS, aggregate, learning_summary, read_
 from lrsel.loading import load
 from lrsel.records import package_versions, write_csv, write_json
 from lrsel.spec import load_spec
-from lrsel.variants import resolve_variant
+from lrsel.variants import describe_variant, resolve_variant
 
 CSV_COLUMNS = ("trial", "return", "discounted_return", "steps", "terminated", "success", "wall_s")
 
@@ -234,7 +234,7 @@ def run_config_record(config: RunConfig, rep: int) -> dict[str, Any]:
     spec = load_spec(config.task)
     return {
         "task": spec.to_dict(),
-        "variant": {"name": config.variant, **spec.variants[config.variant].__dict__},
+        "variant": describe_variant(spec, config.variant),
         "agent": {"name": config.agent, "params": config.params},
         "trials": config.trials,
         "reps": config.reps,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import mujoco
+import numpy as np
 from dm_control.mujoco import wrapper
 from dm_control.rl import control
 
@@ -11,6 +12,7 @@ from lrsel.domains.task import SpecTask
 from lrsel.errors import UserError
 from lrsel.spec import TaskSpec, load_spec
 from lrsel.variants import ResolvedVariant, resolve_variant
+from lrsel.wrappers import DelayedActions, Sensors
 
 
 def compile_model(task: TaskSpec, variant: ResolvedVariant) -> mujoco.MjModel:
@@ -36,10 +38,30 @@ def load(task: str, variant: str = "nominal", seed=None) -> control.Environment:
             f"control period {period} s is not a multiple of the "
             f"{physics.model.opt.timestep} s time step"
         )
-    return control.Environment(
+    env = control.Environment(
         physics,
         SpecTask(spec, random=seed),
         time_limit=spec.time_limit,
         control_timestep=period,
         flat_observation=False,
     )
+    return wrap_environment(env, spec, resolved.env_options, seed)
+
+
+SENSOR_EFFECTS = (
+    "noise", "quantisation", "faults", "fault_offset", "fault_length", "fd_velocity",
+    "reward_from",
+)  # fmt: skip
+
+
+def wrap_environment(env, spec: TaskSpec, options: dict, seed) -> control.Environment:
+    """Apply the timing and sensing effects (``lrsel.wrappers``); nominal is unwrapped."""
+    if options.get("delay", 0) > 0:
+        env = DelayedActions(env, options["delay"])
+    sensing = {k: options[k] for k in SENSOR_EFFECTS if k in options}
+    if sensing:
+        rng = np.random.default_rng(
+            np.random.SeedSequence(seed).spawn(1)[0] if seed is not None else None
+        )
+        env = Sensors(env, spec, rng, **sensing)
+    return env

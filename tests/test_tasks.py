@@ -130,5 +130,5 @@ def test_state_round_trip_and_bad_state():
 def test_unknown_task_and_variant_names():
     with pytest.raises(lrsel.errors.UserError, match="accepted: arm-regulator, pendulum-swingup"):
         lrsel.load("nosuchtask")
-    with pytest.raises(lrsel.errors.UserError, match="accepted: nominal"):
+    with pytest.raises(lrsel.errors.UserError, match="accepted: .*nominal"):
         lrsel.load("pendulum-swingup", "ideal")

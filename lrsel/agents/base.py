@@ -18,7 +18,9 @@ it never reads the physics.
 
 from __future__ import annotations
 
+import pickle
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
@@ -103,3 +105,25 @@ class Agent:
 
     def end_trial(self) -> None:
         """The trial has ended (terminated or timed out)."""
+
+    def save(self, path: Path) -> None:
+        """Write the learned state (critic, model, random state, ...) to one file, a pickle."""
+        from lrsel.records import atomic_write_bytes
+
+        blob = {
+            "agent": self.name,
+            "task": self.task.name,
+            "params": self.p,
+            "state": self.__dict__,
+        }
+        atomic_write_bytes(Path(path), pickle.dumps(blob, protocol=pickle.HIGHEST_PROTOCOL))
+
+    @classmethod
+    def load(cls, path: Path) -> Agent:
+        """Read an agent written by ``save`` (only load files you trust: it is a pickle)."""
+        blob = pickle.loads(Path(path).read_bytes())
+        if blob.get("agent") != cls.name:
+            raise UserError(f"{path} holds agent {blob.get('agent')!r}, not {cls.name!r}")
+        agent = cls.__new__(cls)
+        agent.__dict__.update(blob["state"])
+        return agent

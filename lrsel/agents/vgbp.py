@@ -25,8 +25,6 @@ Choices the thesis leaves open, documented here:
 from __future__ import annotations
 
 import math
-import pickle
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -159,29 +157,6 @@ class VgbpAgent(Agent):
     def end_trial(self) -> None:
         if not self.greedy:
             self.critic.end_of_trial()
-
-    # -- persistence ------------------------------------------------------------------
-    def save(self, path: Path) -> None:
-        """Write the learned state (critic, model, random state) to one file (a pickle)."""
-        from lrsel.records import atomic_write_bytes
-
-        blob = {
-            "agent": self.name,
-            "task": self.task.name,
-            "params": self.p,
-            "state": self.__dict__,
-        }
-        atomic_write_bytes(Path(path), pickle.dumps(blob, protocol=pickle.HIGHEST_PROTOCOL))
-
-    @classmethod
-    def load(cls, path: Path) -> VgbpAgent:
-        """Read an agent written by ``save`` (only load files you trust: it is a pickle)."""
-        blob = pickle.loads(Path(path).read_bytes())
-        if blob.get("agent") != cls.name:
-            raise UserError(f"{path} holds agent {blob.get('agent')!r}, not {cls.name!r}")
-        agent = cls.__new__(cls)
-        agent.__dict__.update(blob["state"])
-        return agent
 
 
 class VgbpLstd(VgbpAgent):
