@@ -80,17 +80,23 @@ class RunObserver:
 
 
 def run_repetition(
-    config: RunConfig, rep: int, on_trial=None, observer: RunObserver | None = None
+    config: RunConfig,
+    rep: int,
+    on_trial=None,
+    observer: RunObserver | None = None,
+    agent=None,
 ) -> list[tuple]:
     """Run repetition ``rep`` of ``config``; return one CSV row per trial (``CSV_COLUMNS``).
 
     ``on_trial()`` is called after every trial (progress reporting); ``observer`` receives
-    every trial's ``TrialRecord`` (step buffers are only kept when there is one).
+    every trial's ``TrialRecord`` (step buffers are only kept when there is one). ``agent``
+    runs a given agent (e.g. a trained one in greedy mode) instead of a new one.
     """
     spec = load_spec(config.task)
     env_seq, agent_seq = repetition_seeds(config.seed, config.reps)[rep].spawn(2)
     env = load(config.task, config.variant, seed=int(env_seq.generate_state(1)[0]))
-    agent = agent_class(config.agent)(spec, config.params, np.random.default_rng(agent_seq))
+    if agent is None:
+        agent = agent_class(config.agent)(spec, config.params, np.random.default_rng(agent_seq))
     gamma = spec.discount
     period = env.control_timestep()
     steps_held = int(round(spec.success.hold_time / period)) if spec.success else 0
