@@ -1,0 +1,143 @@
+"""Value-function and policy heat maps over a 2-D plane of the state space (no rerun here).
+
+A ``MapPlane`` is a rectangle of two state components, sampled at pixel centres; every other
+component is held at 0. The pendulum's plane is (θ, ω), its whole state space; the arm's is a
+(ψ1, ψ2) slice at zero velocity (ψ̇1 = ψ̇2 = 0). Images are row-major (H, W): column j is the
+x component increasing to the right, row i the y component decreasing downwards (up is
+positive in the viewer). ``to_pixels`` maps states to the same pixel coordinates, so a
+trajectory drawn with it lies on the image.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from lrsel.features.base import SeparableGrid
+from lrsel.rewards import wrap_angle
+from lrsel.spec import TaskSpec
+
+__all__ = ["MapPlane", "map_plane", "policy_map", "trajectory_strips", "value_map"]
+
+
+@dataclass(frozen=True)
+class MapPlane:
+    """A rectangle ``[low, high]`` of state components ``dims = (x, y)``, ``width × height``
+    pixels; ``fixed`` is the full state (state units) the other components are held at."""
+
+    dims: tuple[int, int]
+    low: tuple[float, float]
+    high: tuple[float, float]
+    fixed: np.ndarray
+    width: int
+    height: int
+    names: tuple[str, str]
+    units: tuple[str, str]
+    label: str
+
+    def axes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel-centre coordinates: x ``(W,)`` ascending, y ``(H,)`` descending (rows)."""
+        (x0, y0), (x1, y1) = self.low, self.high
+        x = x0 + (np.arange(self.width) + 0.5) * (x1 - x0) / self.width
+        y = y1 - (np.arange(self.height) + 0.5) * (y1 - y0) / self.height
+        return x, y
+
+    def states(self) -> np.ndarray:
+        """All pixel-centre states ``(H·W, n)``, in image row-major order."""
+        x, y = self.axes()
+        S = np.tile(self.fixed, (self.height * self.width, 1))
+        S[:, self.dims[0]] = np.tile(x, self.height)
+        S[:, self.dims[1]] = np.repeat(y, self.width)
+        return S
+
+    def to_pixels(self, states: np.ndarray) -> np.ndarray:
+        """States ``(K, n)`` → image coordinates ``(K, 2)`` (pixel i spans [i, i + 1])."""
+        (x0, y0), (x1, y1) = self.low, self.high
+        s = np.asarray(states, dtype=float)
+        px = (s[:, self.dims[0]] - x0) / (x1 - x0) * self.width
+        py = (y1 - s[:, self.dims[1]]) / (y1 - y0) * self.height
+        return np.stack([px, py], axis=1)
+
+    def resized(self, width: int, height: int) -> MapPlane:
+        return replace(self, width=int(width), height=int(height))
+
+
+def _bounds(spec: TaskSpec, params: dict, j: int) -> tuple[float, float]:
+    """The map range of state component j: the agent's RBF grid if it has one, else ±π for
+    an angle that wraps, the observation limit, or the termination range (state units)."""
+    if "rbf_low" in params and "rbf_high" in params:
+        return float(params["rbf_low"][j]), float(params["rbf_high"][j])
+    if spec.periodic[j]:
+        return -math.pi, math.pi
+    if math.isfinite(spec.observation_limit[j]):
+        return -float(spec.observation_limit[j]), float(spec.observation_limit[j])
+    t = spec.termination
+    if t is not None and j in t.state_index:
+        return float(t.low), float(t.high)
+    return -1.0, 1.0
+
+
+def map_plane(spec: TaskSpec, params: dict | None = None, width: int = 64, height: int = 48):
+    """The task's map plane: both components of a 2-D state, else the first two that are not
+    rates (unit not ending in "/s"), the others held at 0 — for the arm (ψ1, ψ2) at zero
+    velocity. ``params`` are the agent's resolved parameters (for its RBF grid's range)."""
+    n = spec.state_dim
+    if n == 2:
+        dims = (0, 1)
+    else:
+        positions = [j for j in range(n) if not spec.state_units[j].endswith("/s")]
+        dims = tuple((positions + [j for j in range(n) if j not in positions])[:2])
+    lo, hi = zip(*(_bounds(spec, params or {}, j) for j in dims), strict=True)
+    names = tuple(spec.state_names[j] for j in dims)
+    held = [spec.state_names[j] for j in range(n) if j not in dims]
+    label = f"({names[0]}, {names[1]})"
+    if held:
+        label += f" at {' = '.join(held)} = 0"
+    return MapPlane(
+        dims, lo, hi, np.zeros(n), int(width), int(height), names,
+        tuple(spec.state_units[j] for j in dims), label,
+    )  # fmt: skip
+
+
+def value_map(critic, plane: MapPlane) -> np.ndarray:
+    """V on the plane's pixel centres, ``(H, W)``. A linear critic on a separable grid (the
+    RBF critics) uses the grid's fast path; any other critic its batched ``value``."""
+    features = getattr(critic, "features", None)
+    if isinstance(features, SeparableGrid) and hasattr(critic, "theta"):
+        x, y = plane.axes()
+        a, b = plane.dims
+        axes = [float(v) for v in plane.fixed]
+        axes[a], axes[b] = x, y
+        T = features.grid_evaluate(critic.theta, axes)
+        T = T[tuple(slice(None) if j in plane.dims else 0 for j in range(len(axes)))]
+        return T.T if a < b else T  # (W, H) in dimension order → (H, W)
+    return np.asarray(critic.value(plane.states()), dtype=float).reshape(plane.height, plane.width)
+
+
+def policy_map(agent, plane: MapPlane) -> np.ndarray:
+    """The agent's greedy action (before exploration) on the pixel centres, ``(H, W, m)``.
+
+    ``greedy_action`` caches the last fit and features on the agent; they are restored
+    afterwards, so drawing the map leaves the learning run bit-for-bit unchanged.
+    """
+    saved = dict(agent.__dict__)
+    try:
+        A = np.array([agent.greedy_action(s) for s in plane.states()], dtype=float)
+    finally:
+        agent.__dict__.update(saved)
+    return A.reshape(plane.height, plane.width, -1)
+
+
+def trajectory_strips(plane: MapPlane, states: np.ndarray, periodic: np.ndarray) -> list:
+    """A trajectory ``(K, n)`` as pixel line strips, split where a periodic plane component
+    wraps (a jump of more than π), so no segment crosses the map."""
+    s = np.array(states, dtype=float)
+    cut = np.zeros(len(s), dtype=bool)
+    for j in plane.dims:
+        if periodic[j]:
+            s[:, j] = wrap_angle(s[:, j])
+            cut[1:] |= np.abs(np.diff(s[:, j])) > math.pi
+    px = plane.to_pixels(s)
+    return [p for p in np.split(px, np.flatnonzero(cut)) if len(p) > 1]
