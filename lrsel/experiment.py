@@ -166,10 +166,12 @@ def _init_worker(queue) -> None:
     _progress_queue = queue
 
 
-def _worker(config: RunConfig, rep: int) -> tuple[int, list[tuple], dict]:
+def _worker(config: RunConfig, rep: int, observer_factory=None) -> tuple[int, list[tuple], dict]:
     record = run_config_record(config, rep)
     queue = _progress_queue
-    rows = run_repetition(config, rep, on_trial=None if queue is None else lambda: queue.put(1))
+    observer = None if observer_factory is None else observer_factory()
+    on_trial = None if queue is None else lambda: queue.put(1)
+    rows = run_repetition(config, rep, on_trial=on_trial, observer=observer)
     return rep, rows, record
 
 
@@ -179,11 +181,20 @@ _WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THR
 
 
 def run_experiment(
-    config: RunConfig, out: Path, workers: int | None = None, progress: bool = True
+    config: RunConfig,
+    out: Path,
+    workers: int | None = None,
+    progress: bool = True,
+    observer_factory=None,
+    observer_rep: int = 0,
 ) -> dict[str, Any]:
     """Run all repetitions in ``workers`` processes (default: all cores), writing each
     repetition's CSV and JSON as soon as it finishes, then ``aggregate.csv`` and
-    ``summary.json``. Returns the summary."""
+    ``summary.json``. Returns the summary.
+
+    ``observer_factory``, a picklable callable without arguments (e.g. a ``functools.partial``
+    of a class), builds a ``RunObserver`` inside the worker of repetition ``observer_rep``
+    only (e.g. the rerun stream); the other repetitions run without one."""
     import multiprocessing as mp
     import os
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -200,7 +211,10 @@ def run_experiment(
     with ProcessPoolExecutor(
         workers, mp_context=ctx, initializer=_init_worker, initargs=(queue,)
     ) as pool:
-        pending = {pool.submit(_worker, config, rep) for rep in range(config.reps)}
+        pending = {
+            pool.submit(_worker, config, rep, observer_factory if rep == observer_rep else None)
+            for rep in range(config.reps)
+        }
         while pending:
             done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
             if bar is not None:
