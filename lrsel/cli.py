@@ -49,6 +49,37 @@ def cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
+def _rerun_options(args: argparse.Namespace, reps: int):
+    """The parsed ``--rerun`` sink, ``--rerun-every`` (None: auto) and ``--rerun-rep``."""
+    if args.rerun is None:
+        if args.rerun_rep is not None or args.rerun_every is not None:
+            raise UserError("--rerun-rep and --rerun-every need --rerun")
+        return None, None, 0
+    from lrsel.inspect.sinks import parse_sink
+
+    rep = 0 if args.rerun_rep is None else args.rerun_rep
+    if not 0 <= rep < reps:
+        raise UserError(f"--rerun-rep must be in 0..{reps - 1} (--reps {reps}), got {rep}")
+    every = args.rerun_every or "auto"
+    if every != "auto" and not (every.isdigit() and int(every) >= 1):
+        raise UserError(f"--rerun-every expects a number of trials >= 1 or auto, got {every!r}")
+    return parse_sink(args.rerun), None if every == "auto" else int(every), rep
+
+
+def _rerun_factory(sink, every: int | None):
+    """Check the sink before the run (may start a viewer, or warn and return None)."""
+    from functools import partial
+
+    from lrsel.inspect.sinks import prepare_sink
+
+    sink = prepare_sink(sink)
+    if sink is None:
+        return None
+    from lrsel.inspect.recording import RerunRecorder
+
+    return partial(RerunRecorder, sink, every)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from lrsel.agents import agent_class
     from lrsel.experiment import RunConfig, run_experiment
@@ -65,6 +96,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         args.task, args.agent, params, args.variant, args.trials, args.reps, args.seed
     )
 
+    sink, rerun_every, rerun_rep = _rerun_options(args, config.reps)
     out = (
         Path(args.out)
         if args.out
@@ -72,6 +104,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
     if out.exists() and any(out.glob("rep-*.csv")):
         raise UserError(f"output folder {out} already holds results; choose another --out")
+    factory = None if sink is None else _rerun_factory(sink, rerun_every)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -79,7 +112,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     if args.workers is not None and args.workers < 1:
         raise UserError("--workers must be at least 1")
-    summary = run_experiment(config, out, workers=args.workers, progress=not args.quiet)
+    summary = run_experiment(
+        config, out, args.workers, not args.quiet, observer_factory=factory, observer_rep=rerun_rep
+    )
     lo, hi = summary["final_return_ci95"]
     print(
         f"final return {summary['final_return']:.1f} (95% CI {lo:.1f} .. {hi:.1f}), "
@@ -138,6 +173,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, help="worker processes (default: all cores)")
     p.add_argument("--out", help="output folder (default runs/TASK_AGENT_TIMESTAMP)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--rerun",
+        metavar="FILE.rrd|spawn|connect[=ADDR]",
+        help="record one repetition for the rerun viewer: to a file (headless), a new viewer, "
+        "or a running one (default ADDR 127.0.0.1:9876)",
+    )
+    p.add_argument("--rerun-rep", type=int, help="repetition to record (default 0)")
+    p.add_argument(
+        "--rerun-every",
+        metavar="N|auto",
+        help="heat maps every N trials (default auto: within 5%% of the run time)",
+    )
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("plot", help="learning curves of one or more runs with 95% confidence bands")
