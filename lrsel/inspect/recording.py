@@ -113,7 +113,7 @@ class RerunRecorder(RunObserver):
 
     def _start(self, config, rep: int, env, agent) -> None:
         spec = self.spec = load_spec(config.task)
-        self.period = float(env.control_timestep())
+        self.period_ns = np.timedelta64(round(float(env.control_timestep()) * 1e9), "ns")
         self._t0 = time.perf_counter()
         critic = getattr(agent, "critic", None)
         grid = isinstance(getattr(critic, "features", None), SeparableGrid)
@@ -161,7 +161,7 @@ class RerunRecorder(RunObserver):
     def _indexes(self, steps: np.ndarray, trial: int) -> list:
         return [
             rr.TimeColumn("step", sequence=steps),
-            rr.TimeColumn("sim_time", duration=(steps + 1) * self.period),
+            rr.TimeColumn("sim_time", duration=(steps + 1) * self.period_ns),
             rr.TimeColumn("trial", sequence=np.full(len(steps), trial)),
         ]
 
@@ -195,7 +195,7 @@ class RerunRecorder(RunObserver):
         self._series("/trial/steps", last, np.array([float(n_steps)]))
 
         rec.set_time("step", sequence=int(steps[-1]))
-        rec.set_time("sim_time", duration=float(steps[-1] + 1) * self.period)
+        rec.set_time("sim_time", duration=int(steps[-1] + 1) * self.period_ns)
         rec.set_time("trial", sequence=r.trial)
         path = np.vstack([r.start_state, r.states])
         for plane, entity in self._planes():

@@ -81,6 +81,9 @@ def _check_writable(path: Path) -> None:
     if path.is_dir():
         raise UserError(f"--rerun {path}: is a folder, expected a .rrd file")
     existed = path.exists()
+    parent = next(p for p in path.parents if p.exists())
+    if not parent.is_dir():
+        raise UserError(f"--rerun {path}: {parent} is not a folder")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with open(path, "ab"):
