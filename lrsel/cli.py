@@ -139,6 +139,43 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_mismatch(args: argparse.Namespace) -> int:
+    from lrsel.agents import agent_class
+    from lrsel.mismatch import EvalVariant, MismatchPlan, parse_scan, run_mismatch
+    from lrsel.spec import load_spec
+    from lrsel.variants import resolve_variant
+
+    spec = load_spec(args.task)
+    agents = [a.strip() for a in args.agent.split(",") if a.strip()]
+    for name in agents:
+        agent_class(name).resolve_params(spec, _parse_sets(args.set))
+    variants = [EvalVariant(v.strip()) for v in args.eval.split(",") if v.strip()]
+    for scan in args.scan:
+        variants += parse_scan(scan)
+    for v in variants:
+        resolve_variant(spec, v.name)
+    if min(args.reps, args.trials, args.eval_trials) < 1:
+        raise UserError("--reps, --trials and --eval-trials must be at least 1")
+    if args.reps < 2:
+        raise UserError("--reps must be at least 2 for confidence intervals")
+    out = (
+        Path(args.out)
+        if args.out
+        else Path("runs") / f"mismatch_{args.task}_{time.strftime('%Y%m%d-%H%M%S')}"
+    )
+    if (out / "mismatch.csv").exists():
+        raise UserError(f"output folder {out} already holds results; choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    plan = MismatchPlan(
+        args.task, agents, args.reps, args.trials, variants, args.eval_trials,
+        not args.no_relearn, args.seed, args.workers, _parse_sets(args.set),
+    )  # fmt: skip
+    run_mismatch(plan, out, quiet=args.quiet)
+    print((out / "mismatch.md").read_text(), file=sys.stderr)
+    print(out)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="lrsel",
@@ -193,6 +230,46 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--labels", nargs="+", help="legend entries, one per run")
     p.add_argument("--title", default="", help="figure title")
     p.set_defaults(func=cmd_plot)
+
+    p = sub.add_parser(
+        "mismatch",
+        help="learn on the nominal model; evaluate on variants (transfer) and relearn on them",
+    )
+    p.add_argument("task", help="task name (see 'lrsel list')")
+    p.add_argument("--agent", required=True, help="agent name, or several separated by commas")
+    p.add_argument("--reps", type=int, default=10, help="repetitions (default 10)")
+    p.add_argument("--trials", type=int, default=100, help="learning trials (default 100)")
+    p.add_argument(
+        "--eval", default="setup", help="variants to evaluate on, comma-separated (default setup)"
+    )
+    p.add_argument(
+        "--scan",
+        action="append",
+        default=[],
+        metavar="EFFECT=v1,v2,...",
+        help="scan one effect over values (repeatable)",
+    )
+    p.add_argument(
+        "--eval-trials",
+        type=int,
+        default=4,
+        help="greedy evaluation trials per variant (default 4)",
+    )
+    p.add_argument(
+        "--no-relearn", action="store_true", help="skip learning from scratch on each variant"
+    )
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="agent parameter override"
+    )
+    p.add_argument("--seed", type=int, default=0, help="run seed (default 0)")
+    p.add_argument("--workers", type=int, help="worker processes (default: all cores)")
+    p.add_argument("--out", help="output folder (default runs/mismatch_TASK_TIMESTAMP)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_mismatch)
+
+    from lrsel.reference.cli import add_parser as add_reference_parser
+
+    add_reference_parser(sub)
     return parser
 
 
