@@ -135,7 +135,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
             raise UserError(f"{d} is not a run folder (no rep-*.csv files)")
     if args.labels and len(args.labels) != len(args.runs):
         raise UserError(f"--labels needs {len(args.runs)} names, got {len(args.labels)}")
-    print(plot_runs(args.runs, Path(args.out), args.labels, args.title))
+    print(plot_runs(args.runs, Path(args.out), args.labels, args.title, args.normalised))
     return 0
 
 
@@ -229,6 +229,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="figure file (.png, .pdf, .svg)")
     p.add_argument("--labels", nargs="+", help="legend entries, one per run")
     p.add_argument("--title", default="", help="figure title")
+    p.add_argument(
+        "--normalised", action="store_true",
+        help="plot (R - R_zero)/(R_opt - R_zero) against the cached reference (lrsel reference)",
+    )  # fmt: skip
     p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser(

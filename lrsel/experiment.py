@@ -244,9 +244,38 @@ def write_summary(out: Path, config: RunConfig) -> dict[str, Any]:
         "seed": config.seed,
         "control_period_s": period,
         **learning_summary(reps, period),
+        **normalised_summary(reps, config),
     }
     write_json(out / "summary.json", summary)
     return summary
+
+
+def normalised_returns(returns: np.ndarray, ref: dict) -> np.ndarray:
+    """(R − R_zero)/(R_opt − R_zero) of returns (reps, trials); trial k uses start k mod n."""
+    per = ref["per_start"]
+    opt, zero = np.array(per["optimum_return"]), np.array(per["zero_return"])
+    k = np.arange(returns.shape[-1]) % len(opt)
+    return (returns - zero[k]) / (opt[k] - zero[k])
+
+
+def normalised_summary(reps: dict[str, np.ndarray], config: RunConfig) -> dict[str, Any]:
+    """Scores (R − R_zero)/(R_opt − R_zero) per trial (mean over repetitions) and of the
+    final return, against the cached optimal-control reference of (task, variant); trial k
+    is scored against start k mod (number of starts). Without a cached reference the
+    summary says how to compute one (``lrsel reference TASK``; it takes minutes)."""
+    from lrsel.reference.compute import cached_reference
+
+    ref = cached_reference(config.task, config.variant)
+    if ref is None:
+        hint = f"lrsel reference {config.task} --variant {config.variant}"
+        return {"normalised": f"no reference cached: run '{hint}'"}
+    score = normalised_returns(reps["return"], ref)
+    tail = max(1, int(round(0.1 * score.shape[1])))
+    return {
+        "reference": {"optimum_return": ref["optimum_return"], "zero_return": ref["zero_return"]},
+        "final_normalised_score": float(score[:, -tail:].mean()),
+        "normalised_score_per_trial": score.mean(axis=0).round(6).tolist(),
+    }
 
 
 def run_config_record(config: RunConfig, rep: int) -> dict[str, Any]:

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from lrsel.analysis import mean_ci, read_repetitions
+from lrsel.errors import UserError
 
 
 def _run_label(run_dir: Path) -> tuple[str, float]:
@@ -21,15 +22,30 @@ def _run_label(run_dir: Path) -> tuple[str, float]:
     return config["agent"]["name"], float(config["task"]["control_period"])
 
 
+def _reference(run_dir: Path) -> dict | None:
+    from lrsel.reference.compute import cached_reference
+
+    summary = json.loads((run_dir / "summary.json").read_text())
+    return cached_reference(summary["task"], summary["variant"])
+
+
 def plot_runs(
-    run_dirs: Sequence[Path], out: Path, labels: Sequence[str] | None = None, title: str = ""
+    run_dirs: Sequence[Path],
+    out: Path,
+    labels: Sequence[str] | None = None,
+    title: str = "",
+    normalised: bool = False,
 ) -> Path:
     """Mean return per trial with its 95 % confidence band for each run, one figure.
 
     The lower x axis counts trials; the upper one shows the interaction time (min) of the
-    first run.
+    first run. With a cached optimal-control reference (``lrsel reference``) the optimum and
+    the zero policy are drawn as reference lines; ``normalised`` plots the score
+    (R − R_zero)/(R_opt − R_zero) instead of the return (it needs the reference).
     """
     import matplotlib
+
+    from lrsel.experiment import normalised_returns
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -42,7 +58,20 @@ def plot_runs(
         if labels:
             label = labels[i]
         trials = reps["trial"][0] + 1
-        mean, lo, hi = mean_ci(reps["return"])
+        values = reps["return"]
+        ref = _reference(run_dir) if (run_dir / "summary.json").is_file() else None
+        if normalised:
+            if ref is None:
+                raise UserError(
+                    f"{run_dir}: no reference cached for its task and variant; "
+                    "run 'lrsel reference TASK --variant V' first"
+                )
+            values = normalised_returns(values, ref)
+        if ref is not None and i == 0:
+            lines = (1.0, 0.0) if normalised else (ref["optimum_return"], ref["zero_return"])
+            ax.axhline(lines[0], color="k", ls="--", lw=1, label="optimum (reference)")
+            ax.axhline(lines[1], color="0.5", ls=":", lw=1, label="zero action")
+        mean, lo, hi = mean_ci(values)
         (line,) = ax.plot(trials, mean, label=f"{label} (n={reps['return'].shape[0]})")
         if np.isfinite(lo).all():
             ax.fill_between(trials, lo, hi, color=line.get_color(), alpha=0.25, lw=0)
@@ -50,7 +79,7 @@ def plot_runs(
             minutes = np.cumsum(reps["steps"].mean(axis=0)) * period / 60.0
             first_time = (trials, minutes)
     ax.set_xlabel("trial")
-    ax.set_ylabel("return per trial")
+    ax.set_ylabel("normalised score" if normalised else "return per trial")
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
     if title:

@@ -37,7 +37,8 @@ def fingerprint(task: str, variant: str) -> str:
     resolved = resolve_variant(spec, variant)
     mj = mujoco.MjSpec.from_file(str(spec.model))
     resolved.edit(mj)
-    text = mj.to_xml() + json.dumps(spec.to_dict(), sort_keys=True, default=str)
+    task_dict = {k: v for k, v in spec.to_dict().items() if k != "variants"}  # only this one counts
+    text = mj.to_xml() + json.dumps(task_dict, sort_keys=True, default=str)
     text += f"|{variant}|{resolved.env_options}|{METHOD_VERSION}"
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -244,6 +245,15 @@ def reference_returns(
         "variant": variant,
         "cached_in": str(store.cache_path(task, variant, cache_dir)),
     }
+
+
+def cached_reference(task: str, variant: str = "nominal", cache_dir: Path | None = None):
+    """The cached reference summary of (task, variant) if present and current, else None
+    (never computes: that takes minutes, see ``reference_returns``)."""
+    record = store.load(task, variant, cache_dir)
+    if record is None or record.get("fingerprint") != fingerprint(task, variant):
+        return None
+    return record["summary"]
 
 
 def normalised_score(R, R_zero, R_opt):
