@@ -168,7 +168,7 @@ def cmd_mismatch(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     plan = MismatchPlan(
         args.task, agents, args.reps, args.trials, variants, args.eval_trials,
-        not args.no_relearn, args.seed, args.workers, _parse_sets(args.set),
+        not args.no_relearn, args.relearn_scans, args.seed, args.workers, _parse_sets(args.set),
     )  # fmt: skip
     run_mismatch(plan, out, quiet=args.quiet)
     print((out / "mismatch.md").read_text(), file=sys.stderr)
@@ -261,6 +261,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--no-relearn", action="store_true", help="skip learning from scratch on each variant"
+    )
+    p.add_argument(
+        "--relearn-scans", action="store_true", help="also relearn on every scanned value"
     )
     p.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE", help="agent parameter override"

@@ -6,11 +6,12 @@ Two thesis-style comparisons per agent (sections 4-2-5, 6-7-1, 7-2, 8-2):
   greedily (no exploration, no learning) on every variant for ``eval_trials`` trials; report
   the return per variant (mean over repetitions of each repetition's mean, 95 % t interval)
   and its ratio to the nominal return (returns are negative: a ratio above 1 costs more);
-* **relearn** — learn from scratch on each variant and compare final return and learning
-  speed (interaction time to 90 % of the learning) with nominal learning.
+* **relearn** — learn from scratch on each named variant and compare final return and
+  learning speed (interaction time to 90 % of the learning) with nominal learning.
 
-Scans (``friction=1x,2x,4x``) add one variant per value, and a plot of return against the
-effect's magnitude, one line per agent, with 95 % bands.
+Scans (``friction=1x,2x,4x``) add one variant per value (transfer only, unless
+``relearn_scans``: relearning costs a full learning run per value), and a plot of return
+against the effect's magnitude, one line per agent, with 95 % bands.
 """
 
 from __future__ import annotations
@@ -68,6 +69,7 @@ class MismatchPlan:
     variants: list[EvalVariant] = field(default_factory=list)
     eval_trials: int = 4
     relearn: bool = True
+    relearn_scans: bool = False
     seed: int = 0
     workers: int | None = None
     overrides: dict[str, str] = field(default_factory=dict)
@@ -174,7 +176,7 @@ def run_mismatch(plan: MismatchPlan, out: Path, quiet: bool = False) -> list[dic
                 "transfer_mean": mean, "transfer_ci95_low": lo, "transfer_ci95_high": hi,
                 "transfer_ratio": mean / nominal_transfer,
             }  # fmt: skip
-            if plan.relearn:
+            if plan.relearn and (plan.relearn_scans or not v.effect):
                 summary = nominal_summary
                 if v.name != "nominal":
                     relearn_dir = out / agent / "relearn" / _slug(v.name)
@@ -244,7 +246,7 @@ def plot_scans(rows: list[dict], out: Path) -> list[Path]:
     written = []
     for effect in effects:
         keys = [("transfer", "transfer (greedy, learned on nominal)")]
-        if any("relearn_final" in r for r in rows):
+        if any("relearn_final" in r for r in rows if r["effect"] == effect):
             keys.append(("relearn", "relearned on the variant (final return)"))
         fig, axes = plt.subplots(1, len(keys), figsize=(5.5 * len(keys), 4), squeeze=False)
         for ax, (key, title) in zip(axes[0], keys, strict=True):

@@ -38,8 +38,11 @@
           euler="1.5707963267948966 0 0" rgba="0.3 0.3 0.3 1" contype="0" conaffinity="0"/>
     <body name="pole" pos="0 0 0">
       <!-- Hinge about +y through the motor shaft; qpos = θ (rad), qvel = θ' (rad/s).
-           b = 3.0e-6 N m s viscous damping (Table 4-1, "damping z"). -->
-      <joint name="hinge" type="hinge" axis="0 1 0" damping="3.0e-6"/>
+           b = 3.0e-6 N m s viscous damping (Table 4-1, "damping z"). The model has no Coulomb
+           friction; the mismatch variants add some, and the stiff friction impedance below
+           (time constant 2·timestep) keeps it from creeping under sub-threshold torques. -->
+      <joint name="hinge" type="hinge" axis="0 1 0" damping="3.0e-6"
+             solreffriction="0.01 1" solimpfriction="0.9999 0.9999 0.001"/>
       <!-- M = 5.50e-2 kg (pendulum mass); centre of mass at l = 4.20e-2 m above the hinge
            (pendulum length); I_com = J − M l² = 9.398e-5 kg m² about y, with J = 1.91e-4 kg m²
            (pendulum inertia). The x and z entries only need to satisfy the triangle inequality. -->
