@@ -220,7 +220,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--rerun-every",
         metavar="N|auto",
-        help="heat maps every N trials (default auto: within 5%% of the run time)",
+        help="heat maps every N trials (default auto: after the last trial and, within 3%% "
+        "of the run time, others)",
     )
     p.set_defaults(func=cmd_run)
 

@@ -86,11 +86,11 @@ class BodyPoses:
         """Positions ``(T, B, 3)`` in m and quaternions ``(T, B, 4)`` as (w, x, y, z) for
         ``qpos`` ``(T, nq)``."""
         q = np.atleast_2d(qpos)
-        pos = np.empty((len(q), len(self._ids), 3))
-        quat = np.empty((len(q), len(self._ids), 4))
-        for t, row in enumerate(q):
-            self.data.qpos[:] = row
-            mujoco.mj_kinematics(self.model, self.data)
-            pos[t] = self.data.xpos[self._ids]
-            quat[t] = self.data.xquat[self._ids]
-        return pos, quat
+        m, d = self.model, self.data
+        pos, quat = np.empty((len(q), m.nbody, 3)), np.empty((len(q), m.nbody, 4))
+        qp, xpos, xquat = d.qpos, d.xpos, d.xquat  # views, fetched once (each access allocates)
+        for t in range(len(q)):
+            qp[:] = q[t]
+            mujoco.mj_kinematics(m, d)
+            pos[t], quat[t] = xpos, xquat
+        return pos[:, self._ids], quat[:, self._ids]

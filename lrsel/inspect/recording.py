@@ -1,13 +1,13 @@
 """``RerunRecorder``: a ``RunObserver`` that streams one repetition to rerun.
 
-Everything of a trial is sent once the trial has ended, from the runner's per-trial buffers,
-with ``send_columns`` (one call per entity and trial), so logging costs a few milliseconds per
-trial and nothing per step; a file sink is flushed after every trial, so memory stays bounded.
-Heat maps cost most (one LLR query per pixel for a policy map); they are drawn every
-``every`` trials, or, by default (``every=None``), whenever the time spent on maps so far stays
-within ``budget`` (5 %) of the run's wall time — always after the first trial. Any error of
-the stream (a viewer that went away, a full disk) becomes one warning and the run goes on
-without it. Entity paths are listed in ``lrsel.inspect``.
+Nothing is logged per step: the runner's per-trial buffers are kept until they hold
+``SEND_STEPS`` control steps (or ``SEND_SECONDS`` have passed), then sent with one
+``send_columns`` per entity, and a file sink is flushed, so memory stays bounded and the
+stream costs about 1 ms per trial. Heat maps cost most (one LLR fit per pixel for a policy
+map); they are drawn every ``every`` trials or, by default (``every=None``), after the last
+trial and whenever one more set keeps the time spent on maps within ``budget`` (3 %) of the
+run's wall time. Any error of the stream (a viewer gone, a full disk) becomes one warning
+and the run goes on without it. Entity paths are listed in ``lrsel.inspect``.
 """
 
 from __future__ import annotations
@@ -24,15 +24,17 @@ from lrsel.features.base import SeparableGrid
 from lrsel.inspect.bodies import BodyPoses, Shape, body_shapes
 from lrsel.inspect.heatmaps import map_plane, policy_map, trajectory_strips, value_map
 from lrsel.inspect.layout import blueprint
-from lrsel.inspect.sinks import Sink, warn
+from lrsel.inspect.sinks import Sink, listening, warn
 from lrsel.spec import load_spec
 
 __all__ = ["AUTO_BUDGET", "RerunRecorder"]
 
-AUTO_BUDGET = 0.05  # share of the run's wall time that heat maps may take by default
+SEND_STEPS = 1000  # buffered trials are sent once they hold this many control steps,
+SEND_SECONDS = 1.0  # or this long (wall time, s) after the last send
+AUTO_BUDGET = 0.03  # share of the run's wall time that heat maps may take by default
 GRID_VALUE_PX = (64, 48)  # value map of an RBF (separable grid) critic: one fast product
-QUERY_VALUE_PX = (32, 24)  # value map of any other critic (one query per pixel)
-POLICY_PX = (24, 18)  # policy map: one greedy action (LLR fit) per pixel
+QUERY_VALUE_PX = (24, 18)  # value map of any other critic (one query per pixel)
+POLICY_PX = (20, 15)  # policy map: one greedy action (LLR fit) per pixel
 VALUE_COLORMAP, POLICY_COLORMAP = "Viridis", "CyanToYellow"
 
 
@@ -82,7 +84,10 @@ class RerunRecorder(RunObserver):
         self.rec: rr.RecordingStream | None = None
         self.map_trials: list[int] = []  # trials after which heat maps were logged
         self.map_seconds = 0.0  # wall time spent on heat maps
-        self._step0 = 0
+        self._step0 = 0  # the next control step's index on the "step" timeline
+        self._pending: list[tuple[int, TrialRecord]] = []  # (first step, trial) not yet sent
+        self._sent_at = 0.0
+        self._probe: float | None = None  # estimated cost of the first set of maps, s
 
     # -- RunObserver --------------------------------------------------------------------
     def start(self, config, rep: int, env, agent) -> None:
@@ -113,10 +118,11 @@ class RerunRecorder(RunObserver):
 
     def _start(self, config, rep: int, env, agent) -> None:
         spec = self.spec = load_spec(config.task)
+        self.trials = config.trials
         self.period_ns = np.timedelta64(round(float(env.control_timestep()) * 1e9), "ns")
-        self._t0 = time.perf_counter()
+        self._t0 = self._sent_at = time.perf_counter()
         critic = getattr(agent, "critic", None)
-        grid = isinstance(getattr(critic, "features", None), SeparableGrid)
+        grid = self._grid_critic = isinstance(getattr(critic, "features", None), SeparableGrid)
         px = GRID_VALUE_PX if grid else QUERY_VALUE_PX
         self.value_plane = map_plane(spec, config.params, *px) if critic is not None else None
         self.policy_plane = (
@@ -156,60 +162,85 @@ class RerunRecorder(RunObserver):
             path = f"/world/{s.name}" if s.fixed else f"/world/{s.body}/{s.name}"
             rec.log(path, _archetype(s), static=True)
         self.bodies = list(dict.fromkeys(s.body for s in shapes if not s.fixed))
+        line = rr.LineStrips2D.from_fields(radii=0.15, colors=[255, 255, 255])
+        for _, entity in self._planes():
+            rec.log(f"{entity}/trajectory", line, static=True)
         self.poses = BodyPoses(env.physics.model, self.bodies)
 
-    def _indexes(self, steps: np.ndarray, trial: int) -> list:
+    def _indexes(self, steps: np.ndarray, trials: np.ndarray) -> list:
         return [
             rr.TimeColumn("step", sequence=steps),
             rr.TimeColumn("sim_time", duration=(steps + 1) * self.period_ns),
-            rr.TimeColumn("trial", sequence=np.full(len(steps), trial)),
+            rr.TimeColumn("trial", sequence=trials),
         ]
 
     def _series(self, path: str, idx: list, values: np.ndarray) -> None:
         self.rec.send_columns(path, idx, rr.Scalars.columns(scalars=values))
 
     def _end_trial(self, r: TrialRecord, agent) -> None:
-        rec, spec = self.rec, self.spec
         T = len(r.rewards)
         if T == 0:
             return
-        steps = self._step0 + np.arange(T)
+        self._pending.append((self._step0, r))
         self._step0 += T
-        idx = self._indexes(steps, r.trial)
-        for i, name in enumerate(spec.state_names):
-            self._series(f"/state/{name}", idx, r.states[:, i])
-        greedy = bool(np.isfinite(r.greedy_actions).any())
-        for i, name in enumerate(spec.action_names):
-            self._series(f"/action/applied/{name}", idx, r.actions[:, i])
-            if greedy:
-                self._series(f"/action/greedy/{name}", idx, r.greedy_actions[:, i])
-        self._series("/reward", idx, r.rewards)
-        pos, quat = self.poses(r.qpos)
-        for b, body in enumerate(self.bodies):
-            columns = rr.Transform3D.columns(translation=pos[:, b], quaternion=_xyzw(quat[:, b]))
-            rec.send_columns(f"/world/{body}", idx, columns)
-        last = self._indexes(steps[-1:], r.trial)
-        _, ret, disc, n_steps = r.row[:4]
-        self._series("/trial/return", last, np.array([ret]))
-        self._series("/trial/discounted_return", last, np.array([disc]))
-        self._series("/trial/steps", last, np.array([float(n_steps)]))
-
-        rec.set_time("step", sequence=int(steps[-1]))
-        rec.set_time("sim_time", duration=int(steps[-1] + 1) * self.period_ns)
-        rec.set_time("trial", sequence=r.trial)
-        path = np.vstack([r.start_state, r.states])
-        for plane, entity in self._planes():
-            strips = trajectory_strips(plane, path, spec.periodic)
-            rec.log(
-                f"{entity}/trajectory", rr.LineStrips2D(strips, radii=0.15, colors=[255, 255, 255])
-            )
-        if self._maps_due(r.trial):
+        if self._maps_due(r.trial, agent):
             t0 = time.perf_counter()
+            rec = self.rec
+            rec.set_time("step", sequence=self._step0 - 1)
+            rec.set_time("sim_time", duration=self._step0 * self.period_ns)
+            rec.set_time("trial", sequence=r.trial)
             self._log_maps(r.trial, agent)
             self.map_seconds += time.perf_counter() - t0
             self.map_trials.append(r.trial)
+        pending_steps = self._step0 - self._pending[0][0]
+        if pending_steps >= SEND_STEPS or time.perf_counter() - self._sent_at >= SEND_SECONDS:
+            self._send()
+
+    def _send(self) -> None:
+        """Send the buffered trials: one ``send_columns`` per entity, then flush a file."""
+        batch, self._pending = self._pending, []
+        if not batch:
+            return
+        rec, spec = self.rec, self.spec
+        records = [r for _, r in batch]
+        lengths = [len(r.rewards) for r in records]
+        steps = batch[0][0] + np.arange(sum(lengths))
+        trials = np.repeat([r.trial for r in records], lengths)
+        idx = self._indexes(steps, trials)
+
+        def cat(field: str) -> np.ndarray:
+            return np.concatenate([getattr(r, field) for r in records])
+
+        states, actions, greedy = cat("states"), cat("actions"), cat("greedy_actions")
+        for i, name in enumerate(spec.state_names):
+            self._series(f"/state/{name}", idx, states[:, i])
+        has_greedy = bool(np.isfinite(greedy).any())
+        for i, name in enumerate(spec.action_names):
+            self._series(f"/action/applied/{name}", idx, actions[:, i])
+            if has_greedy:
+                self._series(f"/action/greedy/{name}", idx, greedy[:, i])
+        self._series("/reward", idx, cat("rewards"))
+        pos, quat = self.poses(cat("qpos"))
+        for b, body in enumerate(self.bodies):
+            columns = rr.Transform3D.columns(translation=pos[:, b], quaternion=_xyzw(quat[:, b]))
+            rec.send_columns(f"/world/{body}", idx, columns)
+
+        ends = np.cumsum(lengths) - 1
+        last = self._indexes(steps[ends], trials[ends])
+        rows = np.array([r.row[1:4] for r in records], dtype=float)
+        for j, entity in enumerate(("return", "discounted_return", "steps")):
+            self._series(f"/trial/{entity}", last, rows[:, j])
+        for plane, entity in self._planes():
+            per_trial = [
+                trajectory_strips(plane, np.vstack([r.start_state, r.states]), spec.periodic)
+                for r in records
+            ]
+            strips = [s for trial in per_trial for s in trial]
+            columns = rr.LineStrips2D.columns(strips=strips).partition([len(t) for t in per_trial])
+            rec.send_columns(f"{entity}/trajectory", last, columns)
         if self.sink.kind == "file":
             rec.flush()
+        self._sent_at = time.perf_counter()
 
     def _planes(self):
         """(plane, entity) of every heat map: the value map and one policy map per action."""
@@ -219,15 +250,35 @@ class RerunRecorder(RunObserver):
             for name in self.spec.action_names:
                 yield self.policy_plane, f"/maps/policy/{name}"
 
-    def _maps_due(self, trial: int) -> bool:
+    def _maps_due(self, trial: int, agent) -> bool:
+        """Every ``every`` trials; by default after the last trial and whenever one more set
+        (and the final one) keeps their total within ``budget`` of the run's wall time."""
         if self.value_plane is None and self.policy_plane is None:
             return False
         if self.every is not None:
             return trial % self.every == 0
-        if not self.map_trials:
+        if trial == self.trials - 1:
             return True
-        last_cost = self.map_seconds / len(self.map_trials)
-        return self.map_seconds + last_cost <= self.budget * (time.perf_counter() - self._t0)
+        elapsed = time.perf_counter() - self._t0
+        return self.map_seconds + 2 * self._map_cost(agent) <= self.budget * elapsed
+
+    def _map_cost(self, agent) -> float:
+        """Wall time of one set of maps, s: the mean so far, or before the first set the time
+        of 2×2-pixel maps scaled to the full pixel count (an RBF critic's value map, whose cost
+        hardly depends on it, is timed at full size)."""
+        if self.map_trials:
+            return self.map_seconds / len(self.map_trials)
+        if self._probe is None:
+            self._probe = 0.0
+            for plane, draw in ((self.value_plane, value_map), (self.policy_plane, policy_map)):
+                if plane is not None:
+                    full = draw is value_map and self._grid_critic
+                    probe = plane if full else plane.resized(2, 2)
+                    t0 = time.perf_counter()
+                    draw(agent.critic if draw is value_map else agent, probe)
+                    scale = 1.0 if full else plane.width * plane.height / 4
+                    self._probe += (time.perf_counter() - t0) * scale
+        return self._probe
 
     def _log_maps(self, trial: int, agent) -> None:
         rec, spec = self.rec, self.spec
@@ -284,6 +335,7 @@ class RerunRecorder(RunObserver):
         return "\n".join(lines) + "\n"
 
     def _close(self) -> None:
+        self._send()
         rec = self.rec
         if self.sink.kind == "file":
             rec.flush()
@@ -292,4 +344,6 @@ class RerunRecorder(RunObserver):
                 rec.flush(timeout_sec=2.0)
             except RuntimeError:
                 warn(f"the rerun viewer at {self.sink.target} did not take all data in 2 s")
+            if not listening(self.sink.target, 0.5):
+                warn(f"the rerun viewer at {self.sink.target} went away; later data was dropped")
         rec.disconnect()

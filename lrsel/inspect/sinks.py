@@ -20,7 +20,7 @@ from urllib.parse import urlsplit
 
 from lrsel.errors import UserError
 
-__all__ = ["DEFAULT_URL", "Sink", "parse_sink", "prepare_sink", "warn"]
+__all__ = ["DEFAULT_URL", "Sink", "listening", "parse_sink", "prepare_sink", "warn"]
 
 DEFAULT_PORT = 9876
 DEFAULT_URL = f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy"
@@ -66,7 +66,7 @@ def parse_sink(text: str) -> Sink:
     return Sink("file", str(Path(text).expanduser().resolve()))
 
 
-def _listening(url: str, timeout: float = 1.0) -> bool:
+def listening(url: str, timeout: float = 1.0) -> bool:
     """True if something accepts TCP connections at the URL's host and port."""
     u = urlsplit(url)
     try:
@@ -113,12 +113,12 @@ def _spawn(url: str, wait_s: float = 15.0) -> None:
     exe = _viewer_executable()
     if exe is None:
         raise UserError("--rerun spawn: no 'rerun' viewer executable on PATH or beside python")
-    if not _listening(url):
+    if not listening(url):
         import rerun as rr
 
         rr.spawn(port=urlsplit(url).port, connect=False, executable_path=exe)
         deadline = time.monotonic() + wait_s
-        while not _listening(url, 0.2):
+        while not listening(url, 0.2):
             if time.monotonic() > deadline:
                 raise UserError(f"--rerun spawn: the viewer did not start within {wait_s:.0f} s")
             time.sleep(0.2)
@@ -132,7 +132,7 @@ def prepare_sink(sink: Sink) -> Sink | None:
     if sink.kind == "spawn":
         _spawn(sink.target)
         return Sink("connect", sink.target)
-    if not _listening(sink.target):
+    if not listening(sink.target):
         warn(
             f"no rerun viewer listening at {sink.target}; the run goes ahead without "
             "streaming (start 'rerun' first, or record with --rerun FILE.rrd)"
