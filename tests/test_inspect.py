@@ -256,3 +256,13 @@ def test_no_rerun_import_without_rerun():
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
+
+
+def test_auto_schedule_draws_the_final_maps(tmp_path):
+    cfg = config("pendulum-swingup", "vgbp-td", 3)
+    recorder = RerunRecorder(Sink("file", str(tmp_path / "auto.rrd")))
+    run_repetition(cfg, 0, observer=recorder)
+    assert recorder.map_trials[-1] == 2
+    assert sorted(depth_images(read_rrd(tmp_path / "auto.rrd")["/maps/policy/u/image"])) == [
+        *recorder.map_trials
+    ]
