@@ -70,6 +70,7 @@ class MismatchPlan:
     eval_trials: int = 4
     relearn: bool = True
     relearn_scans: bool = False
+    relearn_only: list[str] | None = None  # relearn on these variants only (None: all named)
     seed: int = 0
     workers: int | None = None
     overrides: dict[str, str] = field(default_factory=dict)
@@ -176,7 +177,8 @@ def run_mismatch(plan: MismatchPlan, out: Path, quiet: bool = False) -> list[dic
                 "transfer_mean": mean, "transfer_ci95_low": lo, "transfer_ci95_high": hi,
                 "transfer_ratio": mean / nominal_transfer,
             }  # fmt: skip
-            if plan.relearn and (plan.relearn_scans or not v.effect):
+            chosen = plan.relearn_only is None or v.name in plan.relearn_only or v.name == "nominal"
+            if plan.relearn and chosen and (plan.relearn_scans or not v.effect):
                 summary = nominal_summary
                 if v.name != "nominal":
                     relearn_dir = out / agent / "relearn" / _slug(v.name)
