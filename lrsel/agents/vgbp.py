@@ -204,7 +204,6 @@ class VgbpLlr(VgbpAgent):
     params = {
         **COMMON_PARAMS,
         "explore_every": Param(3, "add exploration noise on every k-th step (Table 6-2: 3)"),
-        "sigma": Param({PENDULUM: 1.0, ARM: 0.05, "*": 0.1}, "exploration noise std"),
         "critic_capacity": Param(2000, "critic memory N^C"),
         "critic_k": Param(20, "critic neighbours K^C"),
         "critic_scaling": Param(
