@@ -70,14 +70,10 @@ def _rerun_factory(sink, every: int | None):
     """Check the sink before the run (may start a viewer, or warn and return None)."""
     from functools import partial
 
-    from lrsel.inspect.sinks import prepare_sink
+    from lrsel.inspect.sinks import make_recorder, prepare_sink
 
     sink = prepare_sink(sink)
-    if sink is None:
-        return None
-    from lrsel.inspect.recording import RerunRecorder
-
-    return partial(RerunRecorder, sink, every)
+    return None if sink is None else partial(make_recorder, sink, every)
 
 
 def cmd_run(args: argparse.Namespace) -> int:

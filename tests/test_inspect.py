@@ -247,14 +247,18 @@ def test_sink_parsing_and_file_check(tmp_path):
     assert prepare_sink(sink) == sink and not Path(sink.target).exists()
 
 
-def test_no_rerun_import_without_rerun():
+def test_no_rerun_import_without_rerun(tmp_path):
+    """Not on the hot path, and not in the main process of a file recording either."""
     code = (
-        "import sys, lrsel.cli, lrsel.inspect, lrsel.inspect.heatmaps\n"
+        "import pickle, sys, lrsel.cli, lrsel.inspect, lrsel.inspect.heatmaps\n"
         "from lrsel.experiment import RunConfig, run_repetition\n"
+        "from lrsel.inspect.sinks import parse_sink\n"
         "run_repetition(RunConfig('pendulum-swingup', 'zero', {}, trials=1), 0)\n"
+        "pickle.dumps(lrsel.cli._rerun_factory(parse_sink(sys.argv[1]), None))\n"
         "assert not any(m.split('.')[0] == 'rerun' for m in sys.modules), 'rerun imported'\n"
     )
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    args = [sys.executable, "-c", code, str(tmp_path / "r.rrd")]
+    done = subprocess.run(args, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
 
 

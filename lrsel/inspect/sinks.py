@@ -20,7 +20,15 @@ from urllib.parse import urlsplit
 
 from lrsel.errors import UserError
 
-__all__ = ["DEFAULT_URL", "Sink", "listening", "parse_sink", "prepare_sink", "warn"]
+__all__ = [
+    "DEFAULT_URL",
+    "Sink",
+    "listening",
+    "make_recorder",
+    "parse_sink",
+    "prepare_sink",
+    "warn",
+]
 
 DEFAULT_PORT = 9876
 DEFAULT_URL = f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy"
@@ -139,3 +147,11 @@ def prepare_sink(sink: Sink) -> Sink | None:
         )
         return None
     return sink
+
+
+def make_recorder(sink: Sink, every: int | None):
+    """A ``RerunRecorder`` for ``sink``; as a ``functools.partial`` it is the picklable
+    observer factory of ``run_experiment`` that imports rerun in the recording worker only."""
+    from lrsel.inspect.recording import RerunRecorder
+
+    return RerunRecorder(sink, every)
