@@ -270,3 +270,18 @@ def test_auto_schedule_draws_the_final_maps(tmp_path):
     assert sorted(depth_images(read_rrd(tmp_path / "auto.rrd")["/maps/policy/u/image"])) == [
         *recorder.map_trials
     ]
+
+
+def test_body_geometry_and_poses():
+    from lrsel.inspect.bodies import BodyPoses, body_shapes
+    from lrsel.loading import load
+
+    model = load("arm-regulator").physics.model.ptr
+    shapes = {s.name: s for s in body_shapes(model)}
+    assert shapes["link1_geom"].kind == "capsule" and shapes["base"].fixed
+    np.testing.assert_allclose(shapes["link1_geom"].size[:2], [0.008, 0.05])
+    qpos = np.zeros((2, model.nq))
+    qpos[1, model.joint("psi1").qposadr[0]] = 0.5
+    pos, quat = BodyPoses(model, ["link1", "link2"])(qpos)
+    np.testing.assert_allclose(pos[1, 1], [0.1 * np.cos(0.5), 0.1 * np.sin(0.5), 0.0], atol=1e-12)
+    np.testing.assert_allclose(quat[1, 0], [np.cos(0.25), 0, 0, np.sin(0.25)], atol=1e-12)

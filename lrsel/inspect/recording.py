@@ -158,10 +158,12 @@ class RerunRecorder(RunObserver):
         rec.log("/trial/steps", rr.SeriesLines(names="steps"), static=True)
         rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         shapes = body_shapes(env.physics.model)
+        part = rr.escape_entity_path_part  # MJCF names may hold "/" or spaces
         for s in shapes:
-            path = f"/world/{s.name}" if s.fixed else f"/world/{s.body}/{s.name}"
+            path = f"/world/{part(s.name)}" if s.fixed else f"/world/{part(s.body)}/{part(s.name)}"
             rec.log(path, _archetype(s), static=True)
         self.bodies = list(dict.fromkeys(s.body for s in shapes if not s.fixed))
+        self.body_paths = [f"/world/{part(b)}" for b in self.bodies]
         line = rr.LineStrips2D.from_fields(radii=0.15, colors=[255, 255, 255])
         for _, entity in self._planes():
             rec.log(f"{entity}/trajectory", line, static=True)
@@ -221,9 +223,9 @@ class RerunRecorder(RunObserver):
                 self._series(f"/action/greedy/{name}", idx, greedy[:, i])
         self._series("/reward", idx, cat("rewards"))
         pos, quat = self.poses(cat("qpos"))
-        for b, body in enumerate(self.bodies):
+        for b, path in enumerate(self.body_paths):
             columns = rr.Transform3D.columns(translation=pos[:, b], quaternion=_xyzw(quat[:, b]))
-            rec.send_columns(f"/world/{body}", idx, columns)
+            rec.send_columns(path, idx, columns)
 
         ends = np.cumsum(lengths) - 1
         last = self._indexes(steps[ends], trials[ends])
