@@ -172,6 +172,23 @@ def cmd_mismatch(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_run_options(p: argparse.ArgumentParser, default_out: str) -> None:
+    """Options shared by the commands that learn: seed, parameters, workers, output."""
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="run seed; repetitions derive theirs from it (default 0)",
+    )
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE",
+        help="override an agent parameter (repeatable)",
+    )  # fmt: skip
+    p.add_argument("--workers", type=int, help="worker processes (default: all cores)")
+    p.add_argument("--out", help=f"output folder (default {default_out})")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="lrsel",
@@ -188,24 +205,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trials", type=int, default=10, help="trials per repetition (default 10)")
     p.add_argument("--reps", type=int, default=1, help="independent repetitions (default 1)")
     p.add_argument(
-        "--seed",
-        type=int,
-        default=0,
-        help="run seed; repetitions derive theirs from it (default 0)",
-    )
-    p.add_argument(
         "--variant", default="nominal", help="model/environment variant (default nominal)"
     )
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override an agent parameter (repeatable)",
-    )
-    p.add_argument("--workers", type=int, help="worker processes (default: all cores)")
-    p.add_argument("--out", help="output folder (default runs/TASK_AGENT_TIMESTAMP)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_run_options(p, "runs/TASK_AGENT_TIMESTAMP")
     p.add_argument(
         "--rerun",
         metavar="FILE.rrd|spawn|connect[=ADDR]",
@@ -262,13 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--relearn-scans", action="store_true", help="also relearn on every scanned value"
     )
-    p.add_argument(
-        "--set", action="append", default=[], metavar="KEY=VALUE", help="agent parameter override"
-    )
-    p.add_argument("--seed", type=int, default=0, help="run seed (default 0)")
-    p.add_argument("--workers", type=int, help="worker processes (default: all cores)")
-    p.add_argument("--out", help="output folder (default runs/mismatch_TASK_TIMESTAMP)")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    _add_run_options(p, "runs/mismatch_TASK_TIMESTAMP")
     p.set_defaults(func=cmd_mismatch)
 
     from lrsel.reference.cli import add_parser as add_reference_parser

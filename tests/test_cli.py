@@ -109,7 +109,7 @@ def test_refuses_to_overwrite_results(tmp_path):
             ("run", "pendulum-swingup", "--agent", "nosuchagent"),
             "unknown agent 'nosuchagent'; accepted: random, vgbp-llr, vgbp-lstd, vgbp-td, zero",
         ),
-        (("run", "pendulum-swingup", "--agent", "zero", "--variant", "bogus"), "accepted: nominal"),
+        (("run", "pendulum-swingup", "--agent", "zero", "--variant", "bogus"), "nominal, setup"),
         (("run", "pendulum-swingup", "--agent", "zero", "--set", "sigma=1"), "valid keys"),
         (("run", "pendulum-swingup", "--agent", "zero", "--trials", "0"), "at least 1"),
         (("run", "pendulum-swingup"), "--agent"),
