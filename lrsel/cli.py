@@ -163,8 +163,10 @@ def cmd_mismatch(args: argparse.Namespace) -> int:
         raise UserError(f"output folder {out} already holds results; choose another --out")
     out.mkdir(parents=True, exist_ok=True)
     plan = MismatchPlan(
-        args.task, agents, args.reps, args.trials, variants, args.eval_trials,
-        not args.no_relearn, args.relearn_scans, args.seed, args.workers, _parse_sets(args.set),
+        args.task, agents, reps=args.reps, trials=args.trials, variants=variants,
+        eval_trials=args.eval_trials, relearn=not args.no_relearn,
+        relearn_scans=args.relearn_scans, seed=args.seed, workers=args.workers,
+        overrides=_parse_sets(args.set),
     )  # fmt: skip
     run_mismatch(plan, out, quiet=args.quiet)
     print((out / "mismatch.md").read_text(), file=sys.stderr)

@@ -439,3 +439,17 @@ def test_feature_level_updates_and_constructors_reject_bad_input():
         LstdCritic(np.eye(3))
     with pytest.raises(ValueError, match="value_bounds"):
         LlrCritic(2, value_bounds=(1.0, -1.0))
+
+
+def test_llr_critic_does_not_store_a_state_twice():
+    """Repeated visits of one state (a fixed start state) must not fill the neighbourhood
+    with copies: the slope of V there would vanish."""
+    from lrsel.critics import LlrCritic
+
+    critic = LlrCritic(2, capacity=50, k=5, alpha=0.5, merge_radius=1e-3)
+    start = np.array([np.pi, 0.0])
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        critic.observe(start, -1.0, start + rng.normal(0, 0.3, 2))
+    assert critic.model.memory.size == 1  # observe stores s only, and this s only once
+    assert critic.value(start) < -1.0  # the one stored value keeps learning (TD targets < 0)

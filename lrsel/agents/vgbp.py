@@ -211,6 +211,11 @@ class VgbpLlr(VgbpAgent):
         ),
         "alpha": Param(0.1, "critic learning rate α"),
         "lam": Param(0.65, "eligibility trace decay λ"),
+        # Not in the thesis: without merging, repeated visits of the fixed start state fill
+        # the K neighbours with copies and the critic's slope there vanishes (llr_critic.py).
+        "critic_merge_radius": Param(
+            0.02, "a state this close (scaled units) to a stored one is not stored again"
+        ),
     }
 
     def make_critic(self):
@@ -219,5 +224,5 @@ class VgbpLlr(VgbpAgent):
         return LlrCritic(
             self.task.state_dim, capacity=p["critic_capacity"], k=p["critic_k"],
             scaling=p["critic_scaling"], alpha=p["alpha"], gamma=self.gamma, lam=p["lam"],
-            periods=periods,
+            merge_radius=p["critic_merge_radius"], periods=periods,
         )  # fmt: skip

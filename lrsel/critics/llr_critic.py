@@ -11,7 +11,12 @@ following Grondman's ``LocLinReg`` critic update that the thesis used (Appendix 
    eq 6-16) or γλ (``"gamma_lambda"``, as in Grondman's code), and the K neighbours that
    produced V(s) get trace 1 (replacing traces: ∂V(s)/∂V_i is the neighbour's weight in the
    local fit; Grondman uses 1 for every neighbour).
-3. The sample ``(s, V(s))`` is inserted with trace 1 (replacement rule of the memory).
+3. The sample ``(s, V(s))`` is inserted with trace 1 (replacement rule of the memory),
+   unless a stored sample lies within ``merge_radius`` of s (scaled distance): then that
+   sample, already a neighbour with trace 1, stands for it. Without this every trial of a
+   task with a fixed start state (the pendulum's [π, 0]) adds one more copy of it; once
+   the K nearest samples are all copies the local fit has no slope, ∂V/∂s = 0 at the
+   start and VGBP stops swinging up (observed: learning collapsed after ~60 trials).
 4. ``V_i ← V_i + α δ e_i`` for every stored sample (eq 6-17), then optionally clipped to
    ``value_bounds``.
 
@@ -67,6 +72,9 @@ class LlrCritic(Critic):
         ``None`` (no clipping).
     ridge, rcond, periods:
         Passed to :class:`lrsel.llr.LocalLinearModel` (defaults 1e-6, 1e-10, None).
+    merge_radius:
+        A state within this scaled distance of a stored sample is not stored again
+        (default 1e-6; see the module docstring).
 
     Attributes
     ----------
@@ -91,6 +99,7 @@ class LlrCritic(Critic):
         value_bounds: tuple[float, float] | None = None,
         ridge: float = 1e-6,
         rcond: float = 1e-10,
+        merge_radius: float = 1e-6,
         periods: Sequence[float | None] | None = None,
     ) -> None:
         self.model = LocalLinearModel(
@@ -118,6 +127,7 @@ class LlrCritic(Critic):
             value_bounds = (lo, hi)
         self.value_bounds = value_bounds
         self.trace = np.zeros(self.model.memory.capacity)
+        self.merge_radius = as_scalar(merge_radius, "merge_radius")
 
     def query(self, s: np.ndarray) -> LlrFit:
         """The local fit at one state ``(d,)``; ``blocks = (β_s (1, d), β_b (1,))``."""
@@ -150,14 +160,21 @@ class LlrCritic(Critic):
         e = self.trace
         e *= self._decay
         e[fit.indices] = 1.0
-        slot = model.add(s, fit.y, fit=fit)
-        e[slot] = 1.0
+        if not self._is_stored(s, fit):
+            e[model.add(s, fit.y, fit=fit)] = 1.0
         n = mem.size
         vals = mem.Y[:n, 0]
         vals += (self.alpha * delta) * e[:n]
         if self.value_bounds is not None:
             np.clip(vals, *self.value_bounds, out=vals)
         return delta
+
+    def _is_stored(self, s: np.ndarray, fit: LlrFit) -> bool:
+        """True if a stored sample lies within ``merge_radius`` of s (scaled distance)."""
+        if fit.indices.size == 0:
+            return False
+        Z = self.model._design(s, fit.indices)[:, : self.dim]
+        return bool(np.einsum("ij,ij->i", Z, Z).min() <= self.merge_radius**2)
 
     def end_of_trial(self) -> None:
         self.trace[:] = 0.0
