@@ -73,8 +73,8 @@ class LlrCritic(Critic):
     ridge, rcond, periods:
         Passed to :class:`lrsel.llr.LocalLinearModel` (defaults 1e-6, 1e-10, None).
     merge_radius:
-        A state within this scaled distance of a stored sample is not stored again
-        (default 1e-6; see the module docstring).
+        A state closer than this scaled distance to a stored sample is not stored again
+        (default 0: always store, as Grondman's code; see the module docstring).
 
     Attributes
     ----------
@@ -99,7 +99,7 @@ class LlrCritic(Critic):
         value_bounds: tuple[float, float] | None = None,
         ridge: float = 1e-6,
         rcond: float = 1e-10,
-        merge_radius: float = 1e-6,
+        merge_radius: float = 0.0,
         periods: Sequence[float | None] | None = None,
     ) -> None:
         self.model = LocalLinearModel(
@@ -171,10 +171,10 @@ class LlrCritic(Critic):
 
     def _is_stored(self, s: np.ndarray, fit: LlrFit) -> bool:
         """True if a stored sample lies within ``merge_radius`` of s (scaled distance)."""
-        if fit.indices.size == 0:
+        if fit.indices.size == 0 or self.merge_radius <= 0:
             return False
         Z = self.model._design(s, fit.indices)[:, : self.dim]
-        return bool(np.einsum("ij,ij->i", Z, Z).min() <= self.merge_radius**2)
+        return bool(np.einsum("ij,ij->i", Z, Z).min() < self.merge_radius**2)
 
     def end_of_trial(self) -> None:
         self.trace[:] = 0.0
