@@ -2,7 +2,8 @@
 
 Per task: learn on the nominal model, evaluate greedily on the ``setup`` twin, on
 single-effect variants and on friction, delay and sensor-noise scans (transfer), and learn
-again from scratch on the setup twin (relearn), for VGBP-LSTD, VGBP-LLR and VGBP-TD.
+again from scratch on the setup twin and with a one-step delay (relearn), for VGBP-LSTD,
+VGBP-LLR and VGBP-TD.
 
     python scripts/reproduce_mismatch.py [--reps 10] [--workers N] [--out runs/reproduce_mismatch]
 """
@@ -54,6 +55,17 @@ def verdicts(results: dict[str, dict]) -> list[tuple[str, str, str, str]]:
             "reproduced" if t_set <= 2.5 * max(t_nom, 1.0) and ratio < 1.5 else "differs",
             "setup time ≤ 2.5× nominal and final return within 50 %",
         ))  # fmt: skip
+        delay = p[("vgbp-lstd", "delay")]
+        rows.append((
+            "VGBP needs the measurement-to-action delay removed to learn its process model: on "
+            "the setup the model was used as a predictor, 'needed to learn a proper process "
+            "model' (6-7-1)",
+            f"relearning with a one-step delay: final return {float(delay['relearn_final']):.0f} "
+            f"vs {float(nom['relearn_final']):.0f} nominal (ratio "
+            f"{float(delay['relearn_ratio']):.2f})",
+            "reproduced" if float(delay["relearn_ratio"]) > 1.5 else "differs",
+            "delayed final return at least 50 % worse",
+        ))  # fmt: skip
         tr = float(setup["transfer_ratio"])
         rows.append((
             "A policy learned in simulation is not what the setup needs: the thesis relearned "
@@ -104,7 +116,7 @@ def main() -> None:
             plan = MismatchPlan(
                 task, AGENTS, args.arm_reps if task == "arm-regulator" else args.reps,
                 args.trials or plan_args["trials"], variants, eval_trials=4, relearn=True,
-                relearn_only=["setup"], seed=args.seed, workers=args.workers,
+                relearn_only=["setup", "delay"], seed=args.seed, workers=args.workers,
             )  # fmt: skip
             out.mkdir(parents=True, exist_ok=True)
             run_mismatch(plan, out)
