@@ -20,7 +20,8 @@ AGENTS = ["vgbp-lstd", "vgbp-llr", "vgbp-td"]
 PLANS = {
     "pendulum-swingup": dict(
         trials=100,
-        named=["setup", "friction", "gearbox", "delay", "fd-velocity", "faults", "noise"],
+        named=["setup", "setup-predicted", "friction", "gearbox", "delay", "fd-velocity",
+               "faults", "noise"],
         scans=["friction=0,0.0005,0.001,0.002,0.004", "delay=0,1,2,3",
                "noise=0:0,0.002:0.05,0.005:0.1,0.01:0.2,0.02:0.4"],
     ),
@@ -65,6 +66,17 @@ def verdicts(results: dict[str, dict]) -> list[tuple[str, str, str, str]]:
             f"{float(delay['relearn_ratio']):.2f})",
             "reproduced" if float(delay["relearn_ratio"]) > 1.5 else "differs",
             "delayed final return at least 50 % worse",
+        ))  # fmt: skip
+        pred = p[("vgbp-lstd", "setup-predicted")]
+        t_pred = float(pred["relearn_interaction_s_to_90pct"])
+        ratio_pred = float(pred["relearn_ratio"])
+        rows.append((
+            "The same claim for the setup as the thesis' agent saw it, delay removed by the "
+            "model-based predictor",
+            f"relearning on `setup-predicted`: 90 % after {t_pred:.0f} s vs {t_nom:.0f} s "
+            f"nominal; final return ratio {ratio_pred:.2f}",
+            "reproduced" if t_pred <= 2.5 * max(t_nom, 1.0) and ratio_pred < 1.5 else "differs",
+            "as above",
         ))  # fmt: skip
         tr = float(setup["transfer_ratio"])
         rows.append((
@@ -116,7 +128,8 @@ def main() -> None:
             plan = MismatchPlan(
                 task, AGENTS, args.arm_reps if task == "arm-regulator" else args.reps,
                 args.trials or plan_args["trials"], variants, eval_trials=4, relearn=True,
-                relearn_only=["setup", "delay"], seed=args.seed, workers=args.workers,
+                relearn_only=["setup", "setup-predicted", "delay"], seed=args.seed,
+                workers=args.workers,
             )  # fmt: skip
             out.mkdir(parents=True, exist_ok=True)
             run_mismatch(plan, out)
