@@ -163,16 +163,27 @@ def claims(m: dict[str, dict]) -> list[tuple[str, str, str, str]]:
     if have(*lams):
         finals = [m[n]["final_return"] for n in lams]
         early = [m[n]["early_return"] for n in lams]
-        best = ["0", "0.3", "0.6", "0.85"][int(np.argmax(finals))]
+        names = ["0", "0.3", "0.6", "0.85"]
+        b = int(np.argmax(finals))
+        lo_best = m[lams[b]]["final_return_ci95"][0]
+        hi_03 = m[lams[1]]["final_return_ci95"][1]
+        if b == 1:
+            verdict = "reproduced"
+        elif hi_03 >= lo_best:
+            verdict = f"reproduced within the 95 % CI (λ = {names[b]} ties)"
+        else:
+            verdict = f"differs (best λ = {names[b]})"
         rows.append((
             "λ ≈ 0.3 is the best trace decay (7-1-2, Fig. 7-3)",
             "final returns for λ = 0, 0.3, 0.6, 0.85: " + ", ".join(f"{f:.0f}" for f in finals),
-            "reproduced" if best == "0.3" else f"differs (best λ = {best})", "pendulum_lam*",
+            verdict, "pendulum_lam*",
         ))  # fmt: skip
         rows.append((
             "A higher λ learns faster at first (7-1-2)",
             "mean return over the first 10 trials: " + ", ".join(f"{e:.0f}" for e in early),
-            "reproduced" if early[3] > early[0] else "differs", "pendulum_lam*",
+            "reproduced" if np.all(np.diff(early) > 0)
+            else "partly (not monotonic in λ)" if early[3] > early[0] else "differs",
+            "pendulum_lam*",
         ))  # fmt: skip
         rows.append((
             "λ = 0.85 lowers the final performance (7-1-2)",
