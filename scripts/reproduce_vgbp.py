@@ -213,7 +213,9 @@ def claims(m: dict[str, dict]) -> list[tuple[str, str, str, str]]:
             f"final return first-order {a['final_return']:.0f}, "
             f"next-state {b['final_return']:.0f}; success "
             f"{100 * a['final_success_rate']:.0f} % vs {100 * b['final_success_rate']:.0f} %",
-            "reproduced" if b["final_return"] > a["final_return"] else "differs",
+            "reproduced" if b["final_return_ci95"][0] > a["final_return_ci95"][1]
+            else "not significant (95 % CIs overlap)" if b["final_return"] > a["final_return"]
+            else "differs",
             "arm_vgbp-lstd, arm_vgbp-lstd_next-state",
         ))  # fmt: skip
     return rows
