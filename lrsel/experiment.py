@@ -180,6 +180,20 @@ def _worker(config: RunConfig, rep: int, observer_factory=None) -> tuple[int, li
 _WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
+def worker_pool(workers: int | None, jobs: int, queue=None):
+    """A spawn-context process pool of ``workers`` (default: all cores, at most ``jobs``)
+    whose workers start with single-threaded BLAS; ``queue`` reaches them for progress."""
+    import multiprocessing as mp
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    workers = max(1, min(workers or os.cpu_count() or 1, jobs))
+    os.environ.update(_WORKER_ENV)
+    return ProcessPoolExecutor(
+        workers, mp_context=mp.get_context("spawn"), initializer=_init_worker, initargs=(queue,)
+    )
+
+
 def run_experiment(
     config: RunConfig,
     out: Path,
@@ -196,21 +210,15 @@ def run_experiment(
     of a class), builds a ``RunObserver`` inside the worker of repetition ``observer_rep``
     only (e.g. the rerun stream); the other repetitions run without one."""
     import multiprocessing as mp
-    import os
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import FIRST_COMPLETED, wait
 
-    workers = max(1, min(workers or os.cpu_count() or 1, config.reps))
-    os.environ.update(_WORKER_ENV)
-    ctx = mp.get_context("spawn")
-    queue = ctx.Queue() if progress else None
+    queue = mp.get_context("spawn").Queue() if progress else None
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=config.trials * config.reps, unit="trial", desc=config.agent)
-    with ProcessPoolExecutor(
-        workers, mp_context=ctx, initializer=_init_worker, initargs=(queue,)
-    ) as pool:
+    with worker_pool(workers, config.reps, queue) as pool:
         pending = {
             pool.submit(_worker, config, rep, observer_factory if rep == observer_rep else None)
             for rep in range(config.reps)
@@ -231,9 +239,8 @@ def run_experiment(
 def write_summary(out: Path, config: RunConfig) -> dict[str, Any]:
     """Aggregate the run's repetitions into ``aggregate.csv`` and ``summary.json``."""
     spec = load_spec(config.task)
-    period = spec.control_period * 1.0
-    variant_period = resolve_variant(spec, config.variant).env_options.get("control_period")
-    period = variant_period or period
+    options = resolve_variant(spec, config.variant).env_options
+    period = options.get("control_period", spec.control_period)
     reps = read_repetitions(out)
     write_csv(out / "aggregate.csv", AGGREGATE_COLUMNS, aggregate(reps, period))
     summary = {

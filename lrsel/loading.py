@@ -48,17 +48,11 @@ def load(task: str, variant: str = "nominal", seed=None) -> control.Environment:
     return wrap_environment(env, spec, resolved.env_options, seed)
 
 
-SENSOR_EFFECTS = (
-    "noise", "quantisation", "faults", "fault_offset", "fault_length", "fd_velocity",
-    "reward_from",
-)  # fmt: skip
-
-
 def wrap_environment(env, spec: TaskSpec, options: dict, seed) -> control.Environment:
     """Apply the timing and sensing effects (``lrsel.wrappers``); nominal is unwrapped."""
     if options.get("delay", 0) > 0:
         env = DelayedActions(env, options["delay"])
-    sensing = {k: options[k] for k in SENSOR_EFFECTS if k in options}
+    sensing = {k: v for k, v in options.items() if k not in ("control_period", "delay")}
     if sensing:
         rng = np.random.default_rng(
             np.random.SeedSequence(seed).spawn(1)[0] if seed is not None else None

@@ -17,10 +17,8 @@ against the effect's magnitude, one line per agent, with 95 % bands.
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
-import os
 import re
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,12 +28,12 @@ from lrsel.agents import agent_class
 from lrsel.analysis import mean_ci
 from lrsel.errors import UserError
 from lrsel.experiment import (
-    _WORKER_ENV,
     RunConfig,
     RunObserver,
     run_config_record,
     run_experiment,
     run_repetition,
+    worker_pool,
     write_repetition,
     write_summary,
 )
@@ -120,13 +118,6 @@ def _evaluate(config: RunConfig, rep: int, agent_path: Path) -> tuple[int, str, 
     return rep, config.variant, float(np.mean([r[1] for r in rows]))
 
 
-def _pool(workers: int | None) -> ProcessPoolExecutor:
-    os.environ.update(_WORKER_ENV)
-    return ProcessPoolExecutor(
-        max(1, workers or os.cpu_count() or 1), mp_context=mp.get_context("spawn")
-    )
-
-
 def _progress(futures, desc: str, quiet: bool):
     if quiet:
         return as_completed(futures)
@@ -148,7 +139,7 @@ def run_mismatch(plan: MismatchPlan, out: Path, quiet: bool = False) -> list[dic
         train_dir.mkdir(parents=True, exist_ok=True)
         config = RunConfig(plan.task, agent, params, "nominal", plan.trials, plan.reps, plan.seed)
         paths = [train_dir / f"rep-{r:03d}.agent" for r in range(plan.reps)]
-        with _pool(plan.workers) as pool:
+        with worker_pool(plan.workers, plan.reps) as pool:
             futures = [pool.submit(_train, config, r, paths[r]) for r in range(plan.reps)]
             for f in _progress(futures, f"{agent}: learn nominal", quiet):
                 rep, trial_rows, record = f.result()
@@ -156,7 +147,7 @@ def run_mismatch(plan: MismatchPlan, out: Path, quiet: bool = False) -> list[dic
         nominal_summary = write_summary(train_dir, config)
 
         transfer: dict[str, np.ndarray] = {v.name: np.empty(plan.reps) for v in variants}
-        with _pool(plan.workers) as pool:
+        with worker_pool(plan.workers, plan.reps * len(variants)) as pool:
             futures = []
             for i, v in enumerate(variants):
                 for r in range(plan.reps):

@@ -119,18 +119,21 @@ def _apply_scale_or_add(current: float, op: tuple[str, float]) -> float:
     return current * x if kind == "scale" else current + x
 
 
+def _friction_joints(spec: mujoco.MjSpec, op, domain: str) -> list:
+    """``Nx`` acts on every joint, an added amount on the drive joints only (the arm's
+    gearbox, the pendulum's motor hinge)."""
+    return spec.joints if op[0] == "scale" else [spec.joint(j) for j in DRIVE_JOINTS[domain]]
+
+
 def _edit_friction(spec: mujoco.MjSpec, op, domain: str) -> None:
-    """Coulomb friction (N m): ``Nx`` scales every joint's frictionloss, a number adds it on
-    the drive joints (gearbox of the arm, motor hinge of the pendulum)."""
-    joints = spec.joints if op[0] == "scale" else [spec.joint(j) for j in DRIVE_JOINTS[domain]]
-    for j in joints:
+    """Coulomb friction (N m) on ``_friction_joints``."""
+    for j in _friction_joints(spec, op, domain):
         j.frictionloss = _apply_scale_or_add(j.frictionloss, op)
 
 
 def _edit_damping(spec: mujoco.MjSpec, op, domain: str) -> None:
-    """Viscous damping (N m s), as friction."""
-    joints = spec.joints if op[0] == "scale" else [spec.joint(j) for j in DRIVE_JOINTS[domain]]
-    for j in joints:
+    """Viscous damping (N m s) on ``_friction_joints``."""
+    for j in _friction_joints(spec, op, domain):
         j.damping = [_apply_scale_or_add(j.damping[0], op), 0.0, 0.0]
 
 
