@@ -27,6 +27,13 @@ def _parse_sets(pairs: list[str]) -> dict[str, str]:
     return out
 
 
+def _check_agent(cls, spec, params) -> None:
+    """Build the agent once so that bad parameter values fail before anything is written."""
+    import numpy as np
+
+    cls(spec, params, np.random.default_rng(0))
+
+
 def cmd_list(args: argparse.Namespace) -> int:
     from lrsel.agents import AGENTS
     from lrsel.spec import load_spec, task_names
@@ -88,6 +95,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.trials < 1 or args.reps < 1:
         raise UserError("--trials and --reps must be at least 1")
     params = cls.resolve_params(spec, _parse_sets(args.set))
+    _check_agent(cls, spec, params)
     config = RunConfig(
         args.task, args.agent, params, args.variant, args.trials, args.reps, args.seed
     )
@@ -144,7 +152,8 @@ def cmd_mismatch(args: argparse.Namespace) -> int:
     spec = load_spec(args.task)
     agents = [a.strip() for a in args.agent.split(",") if a.strip()]
     for name in agents:
-        agent_class(name).resolve_params(spec, _parse_sets(args.set))
+        cls = agent_class(name)
+        _check_agent(cls, spec, cls.resolve_params(spec, _parse_sets(args.set)))
     variants = [EvalVariant(v.strip()) for v in args.eval.split(",") if v.strip()]
     for scan in args.scan:
         variants += parse_scan(scan)

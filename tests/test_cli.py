@@ -119,6 +119,10 @@ def test_refuses_to_overwrite_results(tmp_path):
             "q='abc': expected a float",
         ),
         (("run", "pendulum-swingup", "--agent", "vgbp-lstd", "--set", "q"), "key=value"),
+        (
+            ("run", "pendulum-swingup", "--agent", "vgbp-lstd", "--set", "action_form=x"),
+            "first_order",
+        ),
     ],
 )
 def test_user_errors_are_one_line_with_exit_code_2(tmp_path, args, message):
