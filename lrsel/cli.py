@@ -234,7 +234,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=cmd_run)
 
-    p = sub.add_parser("plot", help="learning curves of one or more runs with 95% confidence bands")
+    p = sub.add_parser("plot", help="learning curves of one or more runs with 95%% confidence bands")
     p.add_argument("runs", nargs="+", help="run folders written by 'lrsel run'")
     p.add_argument("--out", required=True, help="figure file (.png, .pdf, .svg)")
     p.add_argument("--labels", nargs="+", help="legend entries, one per run")
@@ -284,10 +284,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _quiet_broken_pipe() -> int:
+    """A reader that closed the pipe (``lrsel list | head``) ends the output quietly."""
+    import os
+
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        code = args.func(args)
+        sys.stdout.flush()
+        return code
+    except BrokenPipeError:
+        return _quiet_broken_pipe()
     except UserError as exc:
         print(f"lrsel {args.command}: error: {exc}", file=sys.stderr)
         return 2

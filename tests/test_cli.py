@@ -166,3 +166,36 @@ def test_plot_draws_several_runs(tmp_path):
     assert (tmp_path / "fig.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     bad = lrsel("plot", "nowhere", "--out", "fig2.png", cwd=tmp_path)
     assert bad.returncode == 2 and "not a run folder" in bad.stderr
+
+
+def _subcommands() -> list[str]:
+    import argparse
+
+    from lrsel.cli import build_parser
+
+    parser = build_parser()
+    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    return sorted(sub.choices)
+
+
+@pytest.mark.parametrize("command", [[], *([c] for c in _subcommands())])
+@pytest.mark.parametrize("flag", ["--help", "-h"])
+def test_help_of_every_subcommand_exits_zero(command, flag, capsys):
+    from lrsel.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main([*command, flag])
+    assert exc.value.code == 0
+    assert "usage: lrsel" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("reader", ["head -1", "true"])
+def test_piped_list_ends_quietly(tmp_path, reader):
+    # `true` exits before lrsel writes anything, so the write surely meets a closed pipe.
+    proc = subprocess.run(
+        f"{sys.executable} -m lrsel.cli list | {reader}; exit ${{PIPESTATUS[0]}}",
+        shell=True, executable="/bin/bash", cwd=tmp_path, capture_output=True, text=True,
+        env={**os.environ, "MUJOCO_GL": "disable"}, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 0
+    assert proc.stderr == ""
