@@ -234,7 +234,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=cmd_run)
 
-    p = sub.add_parser("plot", help="learning curves of one or more runs with 95%% confidence bands")
+    p = sub.add_parser(
+        "plot", help="learning curves of one or more runs with 95%% confidence bands"
+    )
     p.add_argument("runs", nargs="+", help="run folders written by 'lrsel run'")
     p.add_argument("--out", required=True, help="figure file (.png, .pdf, .svg)")
     p.add_argument("--labels", nargs="+", help="legend entries, one per run")
