@@ -14,6 +14,7 @@ from lrsel.analysis import AGGREGATE_COLUMNS, aggregate, learning_summary, read_
 from lrsel.loading import load
 from lrsel.records import package_versions, write_csv, write_json
 from lrsel.spec import load_spec
+from lrsel.threads import single_threaded_blas
 from lrsel.variants import describe_variant, resolve_variant
 
 CSV_COLUMNS = ("trial", "return", "discounted_return", "steps", "terminated", "success", "wall_s")
@@ -79,6 +80,7 @@ class RunObserver:
     def close(self) -> None: ...
 
 
+@single_threaded_blas
 def run_repetition(
     config: RunConfig,
     rep: int,

@@ -62,6 +62,7 @@ from typing import Literal
 import numpy as np
 from scipy.linalg import lapack
 
+from lrsel import kernels
 from lrsel.checks import as_int, as_per_dim, as_positive, as_states, as_unit, as_vector
 
 __all__ = ["SampleMemory", "LocalLinearModel", "LlrFit"]
@@ -132,7 +133,8 @@ class SampleMemory:
         self._sqn = np.full(N, np.inf)  # |W x_i|², +inf on empty slots so they are never picked
         self._dist = np.empty(N)
         self._linear = ~self._periodic
-        self._periodic_cols = np.flatnonzero(self._periodic).tolist()
+        self._cols = np.flatnonzero(self._periodic)
+        self._periodic_cols = self._cols.tolist()
         self._col, self._col2 = np.empty(N), np.empty(N)
         self.size = 0
         self._next = 0  # ring pointer of the "oldest" rule
@@ -185,15 +187,21 @@ class SampleMemory:
             return np.arange(kk)
         dist = self._dist
         xw = x * self.scaling
+        lin = xw
         if self.any_periodic:
-            xw[self._periodic] = 0.0
-        np.dot(self._Xw, xw * -2.0, out=dist)
-        dist += self._sqn
-        if self.any_periodic:
+            lin = xw.copy()
+            lin[self._periodic] = 0.0
+        np.dot(self._Xw, lin * -2.0, out=dist)
+        if not self.any_periodic:
+            dist += self._sqn
+        elif kernels.ENABLED:
+            kernels.add_sq_dist(dist, self._sqn, self._Xw, xw, self._cols, self._period_w)
+        else:
+            dist += self._sqn
             d, scratch = self._col, self._col2
             for j in self._periodic_cols:
                 period = self._period_w[j]
-                np.subtract(self._Xw[:, j], x[j] * self.scaling[j], out=d)
+                np.subtract(self._Xw[:, j], xw[j], out=d)
                 np.abs(d, out=d)
                 np.fmod(d, period, out=d)
                 np.subtract(period, d, out=scratch)
@@ -315,6 +323,9 @@ class LocalLinearModel:
         """Regression matrix ``[W (x_i - x), 1]`` of the neighbours, Fortran order."""
         mem, n = self.memory, self.input_dim
         A = np.empty((idx.size, n + 1), order="F")
+        if kernels.ENABLED:
+            kernels.llr_design(A, mem.X, idx, x, mem._periodic, mem.periods, mem.scaling)
+            return A
         Z = A[:, :n]
         np.subtract(mem.X.take(idx, axis=0), x, out=Z)
         if mem.any_periodic:

@@ -43,6 +43,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.linalg import blas, lapack
 
+from lrsel import kernels
 from lrsel.checks import as_int, as_per_dim, as_positive, as_unit
 from lrsel.critics.base import LinearCritic, TraceDecay
 from lrsel.features.base import Features
@@ -54,6 +55,13 @@ Mode = Literal["per_step", "batched"]
 # Sherman–Morrison is abandoned for a fresh inverse when |1 + uᵀBe| falls below this
 # fraction of max(1, |uᵀBe|), i.e. when A + e uᵀ is singular to working precision.
 _SM_BREAKDOWN = 1e-12
+
+
+def _norm1(M: np.ndarray) -> float:
+    """1-norm (largest column sum of |M|) of a square C-ordered matrix."""
+    if kernels.ENABLED:
+        return float(kernels.max_abs_column_sum(M))
+    return float(np.abs(M).sum(axis=0).max())
 
 
 class IllConditionedWarning(RuntimeWarning):
@@ -122,12 +130,15 @@ class LstdSystem:
         """
         delta = r - float(u @ self.theta)
         m = self._m
-        self._E[m] = e
-        self._U[m] = u
+        if kernels.ENABLED:
+            kernels.lstd_record(self._E[m], self._U[m], self.b, e, u, r)
+        else:
+            self._E[m] = e
+            self._U[m] = u
+            self.b += r * e
         self._m = m + 1
         if self._m == self.buffer_rows:
             self.flush()
-        self.b += r * e
         self._lu = None
         self.steps += 1
         if self.recursive:
@@ -202,9 +213,9 @@ class LstdSystem:
     def condition_number(self) -> float:
         """1-norm condition number of A: exact (per-step) or LAPACK estimate (batched)."""
         self.flush()
-        anorm = float(np.abs(self.A).sum(axis=0).max())
+        anorm = _norm1(self.A)
         if self.recursive:
-            cond = anorm * float(np.abs(self.B).sum(axis=0).max())
+            cond = anorm * _norm1(self.B)
         elif self._factor():
             rcond, _ = lapack.dgecon(self._lu[0], anorm, norm="1")
             cond = np.inf if rcond == 0.0 else 1.0 / rcond

@@ -25,6 +25,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from lrsel import kernels
 from lrsel.checks import as_scalar
 from lrsel.features.base import SeparableGrid
 
@@ -70,6 +71,8 @@ class RbfGrid(SeparableGrid):
         self.variance = self.grid.spacing**2 / (-2.0 * math.log(h))
         self._half_inv_var = (0.5 / self.variance)[:, None]  # (d, 1)
         self._inv_var = (1.0 / self.variance)[:, None]
+        self._hiv, self._iv = self._half_inv_var[:, 0].copy(), self._inv_var[:, 0].copy()
+        self._no_jac = np.empty((1, 1, 1))  # placeholder argument of the φ-only kernel
 
     def _factors(
         self, S: np.ndarray, dims: np.ndarray | None, derivative: bool
@@ -111,7 +114,14 @@ class RbfGrid(SeparableGrid):
         Q -= Q.min(axis=2, keepdims=True)
         return np.exp(-Q)
 
+    def _phi(self, S: np.ndarray) -> np.ndarray:
+        if kernels.ENABLED:
+            return self._fused(S, False)[0]
+        return super()._phi(S)
+
     def _phi_jac(self, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if kernels.ENABLED:
+            return self._fused(S, True)
         g = self.grid
         F, U = self._profiles(S, None, True)
         phi = g.outer(F)
@@ -120,6 +130,32 @@ class RbfGrid(SeparableGrid):
         np.subtract(ubar[:, None, :], jac, out=jac)
         jac *= phi[:, :, None]
         return phi, jac
+
+    def _fused(self, S: np.ndarray, derivative: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        """:meth:`_phi_jac` (or :meth:`_phi`) with the elementwise work in three kernels.
+
+        The same operations as the NumPy path in the same order; ``exp``, the profile sums
+        and ``ubar`` are the same NumPy calls, so the result is identical bit for bit.
+        """
+        g = self.grid
+        B = S.shape[0]
+        D = np.empty((B, g.dim, g._cpad.shape[1]))
+        Q = np.empty_like(D)
+        kernels.rbf_exponents(D, Q, S, g._cpad, g.periodic, g.period, self._hiv, g._pad)
+        E = np.exp(Q, out=Q)
+        tot = E.sum(axis=2)
+        if (min(tot.ravel().tolist()) if tot.size <= 16 else tot.min()) < _TINY:
+            E = self._shifted(D, None)
+            tot = E.sum(axis=2)
+        kernels.rbf_normalise(E, tot, D, self._iv)
+        phi = np.empty((B, g.n_features))
+        if derivative:
+            jac = np.empty((B, g.n_features, g.dim))
+            ubar = np.einsum("bjk,bjk->bj", E, D)
+        else:
+            jac, ubar = self._no_jac, tot
+        kernels.rbf_outer(phi, jac, E, D, ubar, g.index, derivative)
+        return phi, (jac if derivative else None)
 
     def unnormalised(self, s: np.ndarray) -> np.ndarray:
         """φ̄(s) (eq 6-25) for one state ``(d,)`` → ``(n,)`` or a batch → ``(B, n)``.

@@ -1,0 +1,187 @@
+"""Fused loops for the per-step hot paths of the numerical blocks, compiled by numba.
+
+The agents call the blocks (LLR fits, RBF features, LSTD updates) once or a few times per
+control step on small arrays, where NumPy's per-call overhead (≈ 0.5-1 µs per array
+operation) outweighs the arithmetic. Each kernel here fuses a run of *elementwise* work —
+subtractions, angle wraps, scalings, products, copies, comparisons — into one loop.
+
+Bit-for-bit rule: every reduction whose order NumPy or BLAS chooses (matrix products, dot
+products, ``sum``, ``einsum``) and NumPy's vectorised ``exp`` (which differs from libm's in
+the last bit for about 5 % of arguments) stay the same NumPy/BLAS calls on both paths; the
+kernels only perform the IEEE operations the NumPy code performs, in the same order, and
+numba does not contract ``a * b + c`` into a fused multiply-add without ``fastmath``. So
+results are identical with and without numba (``tests/test_kernels.py`` checks every kernel
+against its NumPy reference bit for bit), and learning curves do not depend on whether the
+optional ``fast`` extra is installed.
+
+numba is optional (``pip install 'lrsel[fast]'``). Without it, or with the environment
+variable ``LRSEL_NUMBA=0``, :data:`ENABLED` is False and the blocks run their NumPy code.
+Compiled code is cached next to this file (``cache=True``), so only the first use on a
+machine pays the compilation (a few seconds, see docs/results/speed.md).
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+try:
+    if os.environ.get("LRSEL_NUMBA", "1") == "0":
+        raise ImportError("disabled by LRSEL_NUMBA=0")
+    import numba
+except ImportError:  # pragma: no cover - exercised by the NumPy path tests via ENABLED
+    numba = None
+
+__all__ = [
+    "ENABLED",
+    "add_sq_dist",
+    "llr_design",
+    "rbf_exponents",
+    "rbf_normalise",
+    "rbf_outer",
+    "lstd_record",
+    "max_abs_column_sum",
+]
+
+ENABLED: bool = numba is not None
+"""Whether the blocks use these kernels (read at every call, so tests can switch it)."""
+
+
+def _jit(fn):
+    if numba is None:
+        return fn
+    return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+
+
+# -- LLR (lrsel.llr) ------------------------------------------------------------------------
+@_jit
+def add_sq_dist(dist, sqn, Xw, xw, cols, period_w):  # pragma: no cover - compiled
+    """``dist += sqn``, then the wrapped squared differences of the periodic columns.
+
+    ``dist`` (N,) holds ``-2 (W x_i)·(W x)`` over the linear inputs (a BLAS gemv); ``Xw``
+    (N, n) the scaled inputs, ``xw`` the scaled query, ``cols`` the periodic columns with
+    scaled periods ``period_w``. Per column: ``d = |Xw_ij - xw_j| mod P``, ``min(d, P - d)²``
+    (:meth:`lrsel.llr.SampleMemory.nearest`).
+    """
+    for i in range(dist.shape[0]):
+        acc = dist[i] + sqn[i]
+        for c in range(cols.shape[0]):
+            j = cols[c]
+            period = period_w[j]
+            d = abs(Xw[i, j] - xw[j])
+            if d >= period:  # fmod(d, P) is d itself for 0 <= d < P (and slow)
+                d = np.fmod(d, period)
+            s = period - d
+            if s < d:
+                d = s
+            acc += d * d
+        dist[i] = acc
+
+
+@_jit
+def llr_design(A, X, idx, x, periodic, periods, scaling):  # pragma: no cover - compiled
+    """Regression matrix ``A = [W (x_i - x), 1]`` of the neighbours ``idx`` (in place).
+
+    Periodic inputs are wrapped to ``[-P/2, P/2)`` as ``(z + P/2) % P - P/2``
+    (:meth:`lrsel.llr.LocalLinearModel._design`).
+    """
+    n = x.shape[0]
+    for r in range(idx.shape[0]):
+        row = idx[r]
+        for j in range(n):
+            z = X[row, j] - x[j]
+            if periodic[j]:
+                p = periods[j]
+                h = 0.5 * p
+                z = (z + h) % p - h
+            A[r, j] = z * scaling[j]
+        A[r, n] = 1.0
+
+
+# -- separable RBF grid (lrsel.features.rbf) -------------------------------------------------
+@_jit
+def rbf_exponents(D, Q, S, cpad, periodic, period, half_inv_var, pad):  # pragma: no cover
+    """Displacements ``D = s_j - c_jk`` (periodic wrapped) and exponents ``Q = -(D² h + pad)``.
+
+    Shapes ``(B, d, cmax)``; ``pad`` is 0 on real centres and +inf on padding slots, so
+    their exponential is 0 (:meth:`lrsel.features.rbf.RbfGrid._profiles`).
+    """
+    B, d, cmax = D.shape
+    for b in range(B):
+        for j in range(d):
+            s = S[b, j]
+            p = period[j]
+            h = 0.5 * p
+            w = half_inv_var[j]
+            for k in range(cmax):
+                z = s - cpad[j, k]
+                if periodic[j]:
+                    z = (z + h) % p - h
+                D[b, j, k] = z
+                q = z * z
+                q = q * w
+                q = q + pad[j, k]
+                Q[b, j, k] = -q
+
+
+@_jit
+def rbf_normalise(E, tot, D, inv_var):  # pragma: no cover - compiled
+    """``E /= tot`` (the normalised 1-D profiles) and ``D *= 1/b`` (u = (s - c) / b)."""
+    B, d, cmax = E.shape
+    for b in range(B):
+        for j in range(d):
+            t = tot[b, j]
+            v = inv_var[j]
+            for k in range(cmax):
+                E[b, j, k] = E[b, j, k] / t
+                D[b, j, k] = D[b, j, k] * v
+
+
+@_jit
+def rbf_outer(phi, jac, F, U, ubar, index, derivative):  # pragma: no cover - compiled
+    """φ_i = Π_j F[j, i_j] (left to right) and ∂φ_i/∂s_j = (ubar_j - U[j, i_j]) φ_i.
+
+    ``index`` (n, d) holds the multi-indices of the features; with ``derivative`` False
+    only φ is written (:meth:`lrsel.features.base.TensorGrid.outer`, ``RbfGrid._phi_jac``).
+    """
+    B = F.shape[0]
+    n, d = index.shape
+    for b in range(B):
+        for i in range(n):
+            v = F[b, 0, index[i, 0]]
+            for j in range(1, d):
+                v = v * F[b, j, index[i, j]]
+            phi[b, i] = v
+            if derivative:
+                for j in range(d):
+                    jac[b, i, j] = (ubar[b, j] - U[b, j, index[i, j]]) * v
+
+
+# -- LSTD (lrsel.critics.lstd) --------------------------------------------------------------
+@_jit
+def lstd_record(E_row, U_row, b, e, u, r):  # pragma: no cover - compiled
+    """Buffer the rank-one factors (``E_row = e``, ``U_row = u``) and ``b += r e``."""
+    for i in range(e.shape[0]):
+        E_row[i] = e[i]
+        U_row[i] = u[i]
+        b[i] = b[i] + r * e[i]
+
+
+@_jit
+def max_abs_column_sum(M):  # pragma: no cover - compiled
+    """``max_j Σ_i |M_ij|`` (the 1-norm), rows summed in order as ``np.abs(M).sum(axis=0)``."""
+    n_rows, n_cols = M.shape
+    acc = np.empty(n_cols)
+    for j in range(n_cols):
+        acc[j] = abs(M[0, j])
+    for i in range(1, n_rows):
+        for j in range(n_cols):
+            acc[j] = acc[j] + abs(M[i, j])
+    best = acc[0]
+    for j in range(1, n_cols):
+        if acc[j] > best or acc[j] != acc[j]:  # NaN propagates, as in np.max
+            best = acc[j]
+            if best != best:
+                break
+    return best
