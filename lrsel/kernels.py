@@ -37,11 +37,12 @@ __all__ = [
     "ENABLED",
     "add_sq_dist",
     "llr_design",
+    "llr_system",
+    "smooth_scores",
     "rbf_exponents",
     "rbf_normalise",
     "rbf_outer",
     "lstd_record",
-    "max_abs_column_sum",
 ]
 
 ENABLED: bool = numba is not None
@@ -169,19 +170,26 @@ def lstd_record(E_row, U_row, b, e, u, r):  # pragma: no cover - compiled
 
 
 @_jit
-def max_abs_column_sum(M):  # pragma: no cover - compiled
-    """``max_j Σ_i |M_ij|`` (the 1-norm), rows summed in order as ``np.abs(M).sum(axis=0)``."""
-    n_rows, n_cols = M.shape
-    acc = np.empty(n_cols)
-    for j in range(n_cols):
-        acc[j] = abs(M[0, j])
-    for i in range(1, n_rows):
-        for j in range(n_cols):
-            acc[j] = acc[j] + abs(M[i, j])
-    best = acc[0]
-    for j in range(1, n_cols):
-        if acc[j] > best or acc[j] != acc[j]:  # NaN propagates, as in np.max
-            best = acc[j]
-            if best != best:
-                break
-    return best
+def llr_system(A, Aw, Yn, Yf, X, Y, idx, x, periodic, periods, scaling):  # pragma: no cover
+    """The least-squares system of an LLR fit: :func:`llr_design` into ``A`` and its copy
+    ``Aw`` (which dgelsy overwrites), and the neighbours' outputs ``Y[idx]`` into ``Yn`` and
+    its copy ``Yf``."""
+    llr_design(A, X, idx, x, periodic, periods, scaling)
+    for r in range(idx.shape[0]):
+        row = idx[r]
+        for j in range(A.shape[1]):
+            Aw[r, j] = A[r, j]
+        for j in range(Y.shape[1]):
+            Yn[r, j] = Y[row, j]
+            Yf[r, j] = Y[row, j]
+
+
+@_jit
+def smooth_scores(score, idx, sq, rho):  # pragma: no cover - compiled
+    """Redundancy scores of the neighbours: ``score ← ρ score + (1 - ρ) ‖r‖²`` (in place)."""
+    w = 1.0 - rho
+    for r in range(idx.shape[0]):
+        i = idx[r]
+        a = score[i] * rho
+        b = w * sq[r]
+        score[i] = a + b

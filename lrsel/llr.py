@@ -133,6 +133,7 @@ class SampleMemory:
         self._sqn = np.full(N, np.inf)  # |W x_i|², +inf on empty slots so they are never picked
         self._dist = np.empty(N)
         self._linear = ~self._periodic
+        self._lin_idx = np.flatnonzero(self._linear)
         self._cols = np.flatnonzero(self._periodic)
         self._periodic_cols = self._cols.tolist()
         self._col, self._col2 = np.empty(N), np.empty(N)
@@ -160,15 +161,19 @@ class SampleMemory:
 
     def add(self, x: np.ndarray, y: np.ndarray, score: float = 0.0) -> int:
         """Store ``(x, y)`` (shapes ``(n,)``, ``(m,)``) with ``score``; returns its slot."""
-        x = as_vector(x, self.input_dim, "x")
-        y = as_vector(y, self.output_dim, "y")
+        return self._store(
+            as_vector(x, self.input_dim, "x"), as_vector(y, self.output_dim, "y"), score
+        )
+
+    def _store(self, x: np.ndarray, y: np.ndarray, score: float) -> int:
+        """:meth:`add` on validated inputs."""
         i = self.slot_for_new()
         self.X[i] = x
         self.Y[i] = y
         self.score[i] = score
         xw = x * self.scaling
         self._Xw[i] = xw
-        xw_lin = xw[self._linear] if self.any_periodic else xw
+        xw_lin = xw.take(self._lin_idx) if self.any_periodic else xw
         self._sqn[i] = xw_lin @ xw_lin  # periodic inputs are handled apart in nearest()
         if self.size < self.capacity:
             self.size += 1
@@ -203,7 +208,8 @@ class SampleMemory:
                 period = self._period_w[j]
                 np.subtract(self._Xw[:, j], xw[j], out=d)
                 np.abs(d, out=d)
-                np.fmod(d, period, out=d)
+                if d.max() >= period:  # else fmod(d, P) is d itself (and costs 40 ns each)
+                    np.fmod(d, period, out=d)
                 np.subtract(period, d, out=scratch)
                 np.minimum(d, scratch, out=d)
                 d *= d
@@ -303,6 +309,7 @@ class LocalLinearModel:
         self.rcond = as_positive(rcond, "rcond")
         self.empty_output = as_per_dim(empty_output, m, "empty_output")
         self._lwork: dict[tuple[int, int], int] = {}
+        self._scratch: dict[int, tuple[np.ndarray, ...]] = {}
         self._ridge_rows = np.sqrt(self.ridge) * np.eye(n, n + 1)
 
     # -- fitting -----------------------------------------------------------------------
@@ -328,9 +335,11 @@ class LocalLinearModel:
             return A
         Z = A[:, :n]
         np.subtract(mem.X.take(idx, axis=0), x, out=Z)
-        if mem.any_periodic:
-            P = mem.periods[mem._periodic]
-            Z[:, mem._periodic] = (Z[:, mem._periodic] + 0.5 * P) % P - 0.5 * P
+        for j in mem._periodic_cols:  # (z + P/2) % P - P/2, in place on the column
+            z, p = Z[:, j], mem.periods[j]
+            z += 0.5 * p
+            np.remainder(z, p, out=z)
+            z -= 0.5 * p
         Z *= mem.scaling
         A[:, n] = 1.0
         return A
@@ -344,16 +353,15 @@ class LocalLinearModel:
             return self._result(self.empty_output.copy(), beta, np.arange(0), "empty", None)
         idx = mem.nearest(x, self.k)
         K = idx.size
-        A = self._design(x, idx)
-        Yn = mem.Y.take(idx, axis=0)
+        A, Aw, Yn, Yf = self._system(x, idx, residuals)
         coef = None
-        if K >= n + 1:  # plain least squares; dgelsy overwrites its matrix argument
-            Aw = A.copy(order="F") if residuals else A
-            coef, rank = self._gelsy(Aw, Yn.copy(order="F"))  # copy: dgelsy overwrites b
+        if K >= n + 1:  # plain least squares
+            coef, rank = self._gelsy(Aw, Yf)
             status = "lstsq"
             if rank < n + 1:
                 coef = None
-                A = self._design(x, idx)
+                if Aw is A:  # dgelsy overwrote it
+                    A = self._design(x, idx)
         if coef is None:  # ridge fallback: append sqrt(ridge) I rows for the slopes
             status = "ridge"
             Ya = np.zeros((K + n, m), order="F")
@@ -366,6 +374,35 @@ class LocalLinearModel:
         beta[:, n] = y - beta[:, :n] @ x
         resid = Yn - A @ coef if residuals else None
         return self._result(y, beta, idx, status, resid)
+
+    def _system(
+        self, x: np.ndarray, idx: np.ndarray, residuals: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``A`` (:meth:`_design`), ``Aw`` for dgelsy to overwrite, ``Y[idx]`` and its copy.
+
+        ``Aw`` is ``A`` itself when the residuals ``Y[idx] - A coef`` are not needed (NumPy
+        path); the kernel path fills reused scratch buffers in one loop.
+        """
+        mem = self.memory
+        if kernels.ENABLED:
+            bufs = self._scratch.get(idx.size) or self._new_scratch(idx.size)
+            kernels.llr_system(*bufs, mem.X, mem.Y, idx, x, mem._periodic, mem.periods, mem.scaling)
+            return bufs
+        A = self._design(x, idx)
+        Yn = mem.Y.take(idx, axis=0)
+        return A, (A.copy(order="F") if residuals else A), Yn, Yn.copy(order="F")
+
+    def _new_scratch(self, K: int) -> tuple[np.ndarray, ...]:
+        """Buffers of the fused fit for K neighbours: A, its copy for dgelsy, Y rows (C, F)."""
+        n, m = self.input_dim, self.output_dim
+        bufs = (
+            np.empty((K, n + 1), order="F"),
+            np.empty((K, n + 1), order="F"),
+            np.empty((K, m)),
+            np.empty((K, m), order="F"),
+        )
+        self._scratch[K] = bufs
+        return bufs
 
     def _result(
         self,
@@ -408,17 +445,21 @@ class LocalLinearModel:
         y = as_vector(y, self.output_dim, "y")
         mem = self.memory
         if mem.replacement == "oldest":
-            return mem.add(x, y)
+            return mem._store(x, y, 0.0)
         if fit is None or fit.residuals is None:
             fit = self._fit(x, residuals=True)
         err = y - fit.y
         if fit.indices.size:
             rho = self.redundancy_smoothing
-            s = mem.score[fit.indices]
-            s *= rho
-            s += (1.0 - rho) * np.einsum("ij,ij->i", fit.residuals, fit.residuals)
-            mem.score[fit.indices] = s
-        return mem.add(x, y, float(err @ err))
+            sq = np.einsum("ij,ij->i", fit.residuals, fit.residuals)
+            if kernels.ENABLED:
+                kernels.smooth_scores(mem.score, fit.indices, sq, rho)
+            else:
+                s = mem.score[fit.indices]
+                s *= rho
+                s += (1.0 - rho) * sq
+                mem.score[fit.indices] = s
+        return mem._store(x, y, float(err @ err))
 
     def __len__(self) -> int:
         return self.memory.size

@@ -1,11 +1,24 @@
-"""Control steps per second of the full agent + environment loop, beside the environment alone.
+"""Control steps per second of every registered agent learning on both tasks, beside the
+environment alone (the zero agent) and bare ``mujoco.mj_step``, measured in the same run.
 
-For each VGBP variant on both tasks: steps/s of ``run_repetition`` (agent acting and learning
-on the real environment) and of the same loop with the zero agent, measured in the same run,
-and their ratio. Also the wall time of one 200-trial VGBP-LSTD pendulum run (goal: < 10 s).
-Single-threaded BLAS, as in the runner's workers.
+Sections (all single-threaded BLAS, as in the runner's workers):
 
-    python scripts/bench_agents.py [--trials 40] [--full-run-trials 200]
+* agents: for every agent of ``lrsel.agents.AGENTS`` (plus VGBP-LSTD with
+  ``action_form=next_state``) on both tasks, steps/s of ``run_repetition`` from the per-trial
+  ``wall_s`` (start-up excluded, as the issue measures), the zero agent on the same task, and
+  bare ``mj_step`` (the task's substeps per control step). ``ratio`` = agent+env / env alone
+  (goal >= 0.5). Rounds are interleaved and the best of ``--repeats`` rounds is kept: on a
+  shared machine the best is the least disturbed.
+* full run: learning wall time of one 200-trial VGBP-LSTD pendulum repetition (goal <= 3 s).
+* 2401 RBFs: an LSTD critic on the 7⁴ arm grid of section 7-2-2 fed real arm transitions,
+  per-step ``observe`` rate in the batched mode (solve every 4 trials of 200 steps, as VGBP on
+  the arm) and the recursive per-step mode; and VGBP-LSTD learning the arm with that grid
+  (goals >= 1000 and >= 500 steps/s).
+* threads: one VGBP-LSTD pendulum repetition from the Python API with the default BLAS
+  threads, with and without lrsel's single-threaded BLAS guard (``run_repetition`` vs its
+  ``__wrapped__`` original), in fresh processes.
+
+    python scripts/bench_agents.py [--trials 40] [--repeats 3] [--sections agents,full,...]
 """
 
 from __future__ import annotations
@@ -16,50 +29,200 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
-from lrsel.agents import agent_class  # noqa: E402
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_env import bench_mujoco  # noqa: E402
+
+from lrsel.agents import AGENTS, agent_class  # noqa: E402
+from lrsel.critics import LstdCritic  # noqa: E402
 from lrsel.experiment import RunConfig, run_repetition  # noqa: E402
+from lrsel.features import RbfGrid  # noqa: E402
 from lrsel.spec import load_spec  # noqa: E402
 
+try:  # absent before the kernels landed: the script also measures the "before" code
+    from lrsel.kernels import ENABLED as KERNELS
+except ImportError:
+    KERNELS = None
 
-def steps_per_second(task: str, agent: str, trials: int, **overrides) -> tuple[float, float]:
+TASKS = ("pendulum-swingup", "arm-regulator")
+ARM7 = {"rbf_count": "7,7,7,7"}  # the 2401-RBF grid of section 7-2-2 over the arm's bounds
+
+
+def steps_per_second(task: str, agent: str, trials: int, **overrides: str) -> tuple[float, float]:
+    """(control steps per second of learning, learning seconds) of one repetition."""
     spec = load_spec(task)
-    params = agent_class(agent).resolve_params(spec, {k: str(v) for k, v in overrides.items()})
-    t0 = time.perf_counter()
+    params = agent_class(agent).resolve_params(spec, overrides)
     rows = run_repetition(RunConfig(task, agent, params, trials=trials), 0)
-    wall = time.perf_counter() - t0
+    wall = sum(r[6] for r in rows)
     return sum(r[3] for r in rows) / wall, wall
+
+
+def agent_cases() -> list[tuple[str, str, dict[str, str]]]:
+    cases = []
+    for task in TASKS:
+        for name in AGENTS:
+            cases.append((task, name, {}))
+            if name == "vgbp-lstd":
+                cases.append((task, name, {"action_form": "next_state"}))
+    return cases
+
+
+def label(agent: str, overrides: dict[str, str]) -> str:
+    return agent + "".join(f" {k}={v}" for k, v in overrides.items())
+
+
+def bench_agents(trials: int, repeats: int) -> None:
+    print(f"\n## agents: {trials} trials per case, best of {repeats} interleaved rounds")
+    cases = agent_cases()
+    best: dict[tuple, float] = {}
+    physics: dict[str, float] = {}
+    for _ in range(repeats):
+        for task, agent, over in cases:
+            key = (task, agent, tuple(over.items()))
+            best[key] = max(best.get(key, 0.0), steps_per_second(task, agent, trials, **over)[0])
+        for task in TASKS:
+            physics[task] = max(physics.get(task, 0.0), bench_mujoco(task, "nominal", 2000))
+    print(
+        f"{'task':<18} {'agent':<30} {'steps/s':>9} {'env alone':>10} {'ratio':>6}"
+        f" {'mj_step':>9} {'vs mj_step':>10}"
+    )
+    for task, agent, over in cases:
+        sps = best[(task, agent, tuple(over.items()))]
+        env = best[(task, "zero", ())]
+        phys = physics[task]
+        print(
+            f"{task:<18} {label(agent, over):<30} {sps:>9.0f} {env:>10.0f} {sps / env:>6.2f}"
+            f" {phys:>9.0f} {sps / phys:>10.2f}"
+        )
+
+
+def bench_full_run(trials: int, repeats: int) -> None:
+    walls = [steps_per_second("pendulum-swingup", "vgbp-lstd", trials)[1] for _ in range(repeats)]
+    print(
+        f"\n## full run: one {trials}-trial vgbp-lstd pendulum repetition: {min(walls):.2f} s"
+        f" of learning (best of {repeats}; all: {', '.join(f'{w:.2f}' for w in walls)})"
+    )
+
+
+def arm_transitions(steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Real arm transitions (s, r, s') under uniformly random actions, trials of 200 steps."""
+    import lrsel
+
+    env = lrsel.load("arm-regulator", seed=0)
+    rng = np.random.default_rng(0)
+    spec = load_spec("arm-regulator")
+    S, R, S2 = [], [], []
+    ts = env.reset()
+    while len(S) < steps:
+        s = ts.observation["state"]
+        ts = env.step(rng.uniform(spec.action_low, spec.action_high))
+        S.append(s)
+        R.append(ts.reward)
+        S2.append(ts.observation["state"])
+        if ts.last():
+            ts = env.reset()
+    return np.array(S), np.array(R), np.array(S2)
+
+
+def bench_lstd_2401(repeats: int) -> None:
+    spec = load_spec("arm-regulator")
+    params = agent_class("vgbp-lstd").resolve_params(spec)
+    grid = RbfGrid(params["rbf_low"], params["rbf_high"], [7, 7, 7, 7])
+    trial, block = 200, 4
+    print(
+        f"\n## 2401 RBFs: LstdCritic on the 7^4 arm grid, real arm transitions, {trial}-step trials"
+    )
+    for mode, steps in (("batched", 4 * block * trial), ("per_step", 60)):
+        S, R, S2 = arm_transitions(steps)
+        rates = []
+        for _ in range(repeats):
+            critic = LstdCritic(grid, mode=mode, block_trials=block, cond_warn=None)
+            t0 = time.perf_counter()
+            for k in range(steps):
+                critic.observe(S[k], R[k], S2[k])
+                if (k + 1) % trial == 0 or k + 1 == steps:
+                    critic.end_of_trial()
+            rates.append(steps / (time.perf_counter() - t0))
+        what = f"solve every {block} trials" if mode == "batched" else "Sherman-Morrison"
+        print(f"  {mode:<9} ({what}): {max(rates):>7.0f} critic updates/s (goal >= 1000)")
+    trials = 12
+    sps = max(
+        steps_per_second("arm-regulator", "vgbp-lstd", trials, **ARM7)[0] for _ in range(repeats)
+    )
+    print(f"  vgbp-lstd on the arm with rbf_count=7,7,7,7: {sps:.0f} steps/s (goal >= 500)")
+
+
+_API_RUN = """
+import time, sys
+from lrsel.agents import agent_class
+from lrsel.experiment import RunConfig, run_repetition
+from lrsel.spec import load_spec
+spec = load_spec("pendulum-swingup")
+params = agent_class("vgbp-lstd").resolve_params(spec)
+original = getattr(run_repetition, "__wrapped__", run_repetition)
+run = run_repetition if sys.argv[1] == "guarded" else original
+rows = run(RunConfig("pendulum-swingup", "vgbp-lstd", params, trials=int(sys.argv[2])), 0)
+print(sum(r[3] for r in rows) / sum(r[6] for r in rows))
+"""
+
+
+def bench_threads(trials: int, repeats: int) -> None:
+    env = {
+        k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
+    }
+    print(
+        f"\n## threads: Python API, default BLAS threads ({os.cpu_count()} cores), {trials} trials"
+    )
+    for mode in ("unguarded", "guarded"):
+        rates = [
+            float(
+                subprocess.run(
+                    [sys.executable, "-c", _API_RUN, mode, str(trials)],
+                    env=env,
+                    capture_output=True,
+                    text=True,
+                    check=True,
+                ).stdout  # fmt: skip
+            )
+            for _ in range(repeats)
+        ]
+        what = "run_repetition.__wrapped__" if mode == "unguarded" else "run_repetition"
+        print(f"  {what:<28} {max(rates):>7.0f} steps/s (best of {repeats})")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--trials", type=int, default=40, help="trials per measurement")
+    parser.add_argument("--trials", type=int, default=40, help="trials per agent measurement")
+    parser.add_argument("--repeats", type=int, default=3, help="best of this many rounds")
     parser.add_argument("--full-run-trials", type=int, default=200)
+    parser.add_argument(
+        "--sections", default="agents,full,lstd2401,threads", help="comma-separated sections"
+    )
     args = parser.parse_args()
-    cases = [
-        ("pendulum-swingup", "vgbp-lstd", {}),
-        ("pendulum-swingup", "vgbp-lstd", {"action_form": "next_state"}),
-        ("pendulum-swingup", "vgbp-td", {}),
-        ("pendulum-swingup", "vgbp-llr", {}),
-        ("arm-regulator", "vgbp-lstd", {}),
-        ("arm-regulator", "vgbp-lstd", {"action_form": "next_state"}),
-        ("arm-regulator", "vgbp-td", {}),
-        ("arm-regulator", "vgbp-llr", {}),
-    ]
-    print(f"{args.trials} trials per case (memories fill during the run)")
-    print(f"{'task':<18} {'agent':<24} {'agent+env steps/s':>18} {'env alone':>10} {'ratio':>6}")
-    env_alone: dict[str, float] = {}
-    for task, agent, overrides in cases:
-        if task not in env_alone:
-            env_alone[task] = steps_per_second(task, "zero", args.trials)[0]
-        sps, _ = steps_per_second(task, agent, args.trials, **overrides)
-        label = agent + "".join(f" {k}={v}" for k, v in overrides.items())
-        base = env_alone[task]
-        print(f"{task:<18} {label:<24} {sps:>18.0f} {base:>10.0f} {sps / base:>6.2f}")
-    n = args.full_run_trials
-    _, wall = steps_per_second("pendulum-swingup", "vgbp-lstd", n)
-    print(f"one {n}-trial vgbp-lstd pendulum run: {wall:.1f} s (goal < 10 s)")
+    sections = args.sections.split(",")
+    print(
+        f"numba kernels: {'absent' if KERNELS is None else 'on' if KERNELS else 'off'}; "
+        f"OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}; "
+        f"load average at start {os.getloadavg()[0]:.2f}"
+    )
+    # warm-up: numba compiles or loads its cache on first use
+    steps_per_second("pendulum-swingup", "vgbp-lstd", 1)
+    steps_per_second("arm-regulator", "vgbp-lstd", 1)
+    if "agents" in sections:
+        bench_agents(args.trials, args.repeats)
+    if "full" in sections:
+        bench_full_run(args.full_run_trials, args.repeats)
+    if "lstd2401" in sections:
+        bench_lstd_2401(args.repeats)
+    if "threads" in sections:
+        bench_threads(60, args.repeats)
+    print(f"load average at end {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":

@@ -57,13 +57,6 @@ Mode = Literal["per_step", "batched"]
 _SM_BREAKDOWN = 1e-12
 
 
-def _norm1(M: np.ndarray) -> float:
-    """1-norm (largest column sum of |M|) of a square C-ordered matrix."""
-    if kernels.ENABLED:
-        return float(kernels.max_abs_column_sum(M))
-    return float(np.abs(M).sum(axis=0).max())
-
-
 class IllConditionedWarning(RuntimeWarning):
     """The LSTD matrix A is numerically close to singular (θ = A⁻¹b is unreliable)."""
 
@@ -213,9 +206,9 @@ class LstdSystem:
     def condition_number(self) -> float:
         """1-norm condition number of A: exact (per-step) or LAPACK estimate (batched)."""
         self.flush()
-        anorm = _norm1(self.A)
+        anorm = float(np.abs(self.A).sum(axis=0).max())
         if self.recursive:
-            cond = anorm * _norm1(self.B)
+            cond = anorm * float(np.abs(self.B).sum(axis=0).max())
         elif self._factor():
             rcond, _ = lapack.dgecon(self._lu[0], anorm, norm="1")
             cond = np.inf if rcond == 0.0 else 1.0 / rcond

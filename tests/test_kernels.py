@@ -1,0 +1,242 @@
+"""The fused kernels (lrsel.kernels) give the NumPy path's results bit for bit.
+
+Every block is run twice on the same random inputs, once with the kernels and once with
+``kernels.ENABLED = False`` (the NumPy code, the reference), and the outputs are compared
+with ``np.array_equal``: the kernels perform the same IEEE operations in the same order, so
+anything short of identity is a bug. Without numba installed the kernel path runs the same
+loops as plain Python, so these tests never need numba to be meaningful.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from lrsel import kernels
+from lrsel.agents import agent_class
+from lrsel.critics import LstdCritic
+from lrsel.experiment import RunConfig, run_repetition
+from lrsel.features import RbfGrid
+from lrsel.llr import LocalLinearModel
+from lrsel.spec import load_spec
+
+RNG = np.random.default_rng(18)
+
+
+KERNELS = [name for name in kernels.__all__ if name != "ENABLED"]
+
+
+@pytest.fixture(params=["compiled", "python"])
+def loops(request, monkeypatch):
+    """Run the kernels compiled (numba, when installed) or as the plain Python loops."""
+    if request.param == "python":
+        for name in KERNELS:
+            fn = getattr(kernels, name)
+            monkeypatch.setattr(kernels, name, getattr(fn, "py_func", fn))
+    return request.param
+
+
+def both_paths(monkeypatch, make, run):
+    """``run(make())`` with the kernels and with the NumPy path: (kernel result, reference)."""
+    out = []
+    for enabled in (True, False):
+        monkeypatch.setattr(kernels, "ENABLED", enabled)
+        out.append(run(make()))
+    return out
+
+
+def assert_identical(got, ref):
+    if isinstance(ref, (tuple, list)):
+        assert len(got) == len(ref)
+        for g, r in zip(got, ref, strict=True):
+            assert_identical(g, r)
+    elif ref is None or isinstance(ref, str):
+        assert got == ref
+    else:
+        g, r = np.asarray(got), np.asarray(ref)
+        assert g.shape == r.shape and g.dtype == r.dtype
+        assert np.array_equal(g, r, equal_nan=True), np.abs(g - r).max()
+
+
+# -- LLR ------------------------------------------------------------------------------------
+def fit_fields(fit):
+    return (fit.y, fit.beta, fit.blocks, fit.indices, fit.status, fit.residuals)
+
+
+def llr_session(periods, n_in, n_out, capacity, k, replacement, inputs, queries):
+    """Fill a model sample by sample, querying after each insertion; every fit's fields."""
+
+    def make():
+        return LocalLinearModel(
+            n_in,
+            n_out,
+            capacity,
+            k,
+            scaling=RNG_W[:n_in],
+            input_blocks=(n_in - 1, 1),
+            replacement=replacement,
+            periods=periods,
+        )
+
+    def run(model):
+        out = [fit_fields(model.query(queries[0], residuals=True))]  # empty memory
+        for x, q in zip(inputs, queries, strict=True):
+            y = np.sin(x[:n_out]) + 0.1 * x[-1]
+            model.add(x, y)
+            out.append(fit_fields(model.query(q, residuals=True)))
+            out.append(fit_fields(model.query(q)))
+            out.append(model.memory.nearest(q.copy(), k))
+        out.append((model.memory.X, model.memory.Y, model.memory.score))
+        return out
+
+    return make, run
+
+
+RNG_W = np.array([1.0, 0.1, 0.7, 0.05, 5.0, 2.0])
+
+
+@pytest.mark.parametrize("replacement", ["redundancy", "oldest"])
+@pytest.mark.parametrize(
+    "periods",
+    [
+        [2 * math.pi, None, None],  # the pendulum's [θ, ω, u]
+        [2 * math.pi, 3.0, None],  # two periodic inputs
+        None,
+    ],
+)
+def test_llr_fits_match_reference_while_filling_past_capacity(
+    monkeypatch, loops, periods, replacement
+):
+    # capacity 40, k 12: K > stored samples at first (all used), then a partly filled memory
+    # (empty slots at +inf), then full with replacement; queries far outside one period
+    # exercise the wrap (fmod of differences larger than the period)
+    n = 60
+    X = RNG.uniform(-3.2, 3.2, size=(n, 3))
+    X[::7, 0] += RNG.choice([-2, 2], size=X[::7].shape[0]) * 2 * math.pi
+    X[5] = X[4]  # a duplicate input: rank-deficient neighbourhoods early on (ridge fallback)
+    Q = RNG.uniform(-10, 10, size=(n, 3))
+    make, run = llr_session(periods, 3, 2, 40, 12, replacement, X, Q)
+    got, ref = both_paths(monkeypatch, make, run)
+    assert_identical(got, ref)
+    statuses = {f[4] for f in ref if isinstance(f, tuple) and len(f) == 6}
+    assert statuses == {"empty", "ridge", "lstsq"}
+
+
+def test_llr_arm_process_model_matches_reference(monkeypatch, loops):
+    # 6 inputs, 4 outputs, K = 80 > samples for the first 80 insertions, no periodic input
+    X = RNG.normal(size=(150, 6))
+    Q = RNG.normal(size=(150, 6))
+    make, run = llr_session(None, 6, 4, 120, 80, "redundancy", X, Q)
+    got, ref = both_paths(monkeypatch, make, run)
+    assert_identical(got, ref)
+
+
+def test_llr_k_equal_to_size_and_design_matrix(monkeypatch, loops):
+    X = RNG.uniform(-3, 3, size=(10, 3))
+
+    def make():
+        periods = [2 * math.pi, None, None]
+        model = LocalLinearModel(3, 1, 10, 10, scaling=[1, 0.1, 1], periods=periods)
+        for x in X:
+            model.add(x, x[:1])
+        return model
+
+    q = np.array([3.1, 0.0, -1.0])
+    idx = np.array([9, 0, 4, 4, 7])
+
+    def run(model):
+        return fit_fields(model.query(q, residuals=True)), model._design(q, idx)
+
+    got, ref = both_paths(monkeypatch, make, run)
+    assert_identical(got, ref)
+    assert got[0][3].tolist() == list(range(10))  # k == size: every sample, in slot order
+
+
+# -- RBF ------------------------------------------------------------------------------------
+GRIDS = {
+    "pendulum 20x20": RbfGrid([-math.pi, -25], [math.pi, 25], [20, 20]),
+    "periodic theta": RbfGrid([-math.pi, -25], [math.pi, 25], [20, 20], periodic=[True, False]),
+    "arm 5x3x5x3 (ragged)": RbfGrid([-1.2, -0.8, -1.2, -0.8], [1.2, 0.8, 1.2, 0.8], [5, 3, 5, 3]),
+    "arm 7^4": RbfGrid([-1.2, -0.8, -1.2, -0.8], [1.2, 0.8, 1.2, 0.8], 7),
+    "1-D": RbfGrid(-1.0, 1.0, 9, neighbour_height=0.3),
+}
+
+
+@pytest.mark.parametrize("name", GRIDS)
+@pytest.mark.parametrize("batch", [1, 17])
+def test_rbf_phi_and_jacobian_match_reference(monkeypatch, loops, name, batch):
+    f = GRIDS[name]
+    span = f.grid.high - f.grid.low
+    S = f.grid.low + span * RNG.uniform(-0.3, 1.3, size=(batch, f.dim))
+    S[0] = f.grid.low  # on a centre
+    if batch > 1:
+        S[1] = f.grid.high + 50 * span  # far outside: the shifted-exponent path
+        S[2] = f.grid.low - 3 * span  # several periods away along a periodic axis
+
+    def run(_):
+        return f._phi(S), f._phi_jac(S), f(S[0]), f.phi_and_jacobian(S[0])
+
+    got, ref = both_paths(monkeypatch, lambda: None, run)
+    assert_identical(got, ref)
+    np.testing.assert_allclose(ref[0].sum(axis=1), 1.0, rtol=1e-12)  # partition of unity
+
+
+# -- LSTD -----------------------------------------------------------------------------------
+@pytest.mark.parametrize("mode", ["batched", "per_step"])
+def test_lstd_statistics_match_reference(monkeypatch, loops, mode):
+    f = GRIDS["arm 5x3x5x3 (ragged)"]
+    S = RNG.uniform(-1.5, 1.5, size=(301, 4))
+    R = -np.sum(S**2, axis=1)
+
+    def make():
+        return LstdCritic(f, mode=mode, buffer_rows=64, block_trials=2, cond_warn=None)
+
+    def run(critic):
+        deltas = []
+        for k in range(300):  # three 100-step trials, the buffer flushes mid-trial too
+            deltas.append(critic.observe(S[k], R[k], S[k + 1], terminal=k == 150))
+            if (k + 1) % 100 == 0:
+                critic.end_of_trial()
+        return np.array(deltas), critic.A, critic.b, critic.theta, critic.cond
+
+    got, ref = both_paths(monkeypatch, make, run)
+    assert_identical(got, ref)
+
+
+# -- whole agents ---------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "task, agent, overrides",
+    [
+        ("pendulum-swingup", "vgbp-lstd", {}),
+        ("pendulum-swingup", "vgbp-llr", {}),
+        ("pendulum-swingup", "vgbp-td", {"action_form": "next_state"}),
+        ("arm-regulator", "vgbp-lstd", {}),
+    ],
+)
+def test_learning_curves_identical_with_and_without_kernels(monkeypatch, task, agent, overrides):
+    spec = load_spec(task)
+    params = agent_class(agent).resolve_params(spec, overrides)
+    config = RunConfig(task, agent, params, trials=3, seed=3)
+    got, ref = both_paths(monkeypatch, lambda: config, lambda c: run_repetition(c, 0))
+    assert [r[:6] for r in got] == [r[:6] for r in ref]  # all but the wall time
+
+
+@pytest.mark.parametrize("name", KERNELS)
+def test_every_kernel_is_used_by_its_block(monkeypatch, name):
+    # a kernel replaced by a stub that raises must surface in a pendulum agent's first
+    # trial: proof that the comparisons above exercised the kernel path (llr_design serves
+    # the LLR critic's merge test; inside llr_system it is compiled in)
+    class Called(Exception):
+        pass
+
+    def stub(*args):
+        raise Called(name)
+
+    monkeypatch.setattr(kernels, "ENABLED", True)
+    monkeypatch.setattr(kernels, name, stub)
+    agent = "vgbp-llr" if name == "llr_design" else "vgbp-lstd"
+    params = agent_class(agent).resolve_params(load_spec("pendulum-swingup"))
+    with pytest.raises(Called):
+        run_repetition(RunConfig("pendulum-swingup", agent, params, trials=1), 0)
