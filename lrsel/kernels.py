@@ -23,15 +23,9 @@ machine pays the compilation (a few seconds, see docs/results/speed.md).
 from __future__ import annotations
 
 import os
+from importlib.util import find_spec
 
 import numpy as np
-
-try:
-    if os.environ.get("LRSEL_NUMBA", "1") == "0":
-        raise ImportError("disabled by LRSEL_NUMBA=0")
-    import numba
-except ImportError:  # pragma: no cover - exercised by the NumPy path tests via ENABLED
-    numba = None
 
 __all__ = [
     "ENABLED",
@@ -45,14 +39,40 @@ __all__ = [
     "lstd_record",
 ]
 
-ENABLED: bool = numba is not None
+ENABLED: bool = os.environ.get("LRSEL_NUMBA", "1") != "0" and find_spec("numba") is not None
 """Whether the blocks use these kernels (read at every call, so tests can switch it)."""
+
+_PENDING: list = []
 
 
 def _jit(fn):
-    if numba is None:
+    """Register ``fn`` for compilation; numba is imported on the first kernel call only.
+
+    Importing numba and initialising its compiler costs about 1 s per process, which a
+    process that never runs an agent (``lrsel list``, the CLI's parent) should not pay.
+    The stub compiles every kernel (so kernels calling kernels see compiled code) and puts
+    the compiled functions in its place; ``py_func`` is the plain Python loop.
+    """
+    if not ENABLED:
         return fn
-    return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+
+    def stub(*args):
+        _compile_all()
+        return globals()[fn.__name__](*args)
+
+    stub.py_func = fn
+    stub.__name__ = fn.__name__
+    stub.__doc__ = fn.__doc__
+    _PENDING.append(fn)
+    return stub
+
+
+def _compile_all() -> None:
+    import numba
+
+    for fn in _PENDING:  # in definition order: callees before callers
+        globals()[fn.__name__] = numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+    _PENDING.clear()
 
 
 # -- LLR (lrsel.llr) ------------------------------------------------------------------------

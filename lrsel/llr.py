@@ -134,6 +134,7 @@ class SampleMemory:
         self._dist = np.empty(N)
         self._linear = ~self._periodic
         self._lin_idx = np.flatnonzero(self._linear)
+        self._neg2 = np.where(self._periodic, 0.0, -2.0)
         self._cols = np.flatnonzero(self._periodic)
         self._periodic_cols = self._cols.tolist()
         self._col, self._col2 = np.empty(N), np.empty(N)
@@ -192,11 +193,8 @@ class SampleMemory:
             return np.arange(kk)
         dist = self._dist
         xw = x * self.scaling
-        lin = xw
-        if self.any_periodic:
-            lin = xw.copy()
-            lin[self._periodic] = 0.0
-        np.dot(self._Xw, lin * -2.0, out=dist)
+        # -2 W x with 0 for the periodic inputs (their sign of zero cannot change dist)
+        np.dot(self._Xw, xw * self._neg2, out=dist)
         if not self.any_periodic:
             dist += self._sqn
         elif kernels.ENABLED:
