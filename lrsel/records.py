@@ -14,7 +14,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-_PACKAGES = ("lrsel", "mujoco", "dm-control", "dm-env", "numpy", "scipy", "rerun-sdk")
+_PACKAGES = ("lrsel", "mujoco", "dm-control", "dm-env", "numpy", "scipy", "rerun-sdk", "numba")
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:

@@ -103,10 +103,15 @@ def bench_agents(trials: int, repeats: int) -> None:
 
 
 def bench_full_run(trials: int, repeats: int) -> None:
-    walls = [steps_per_second("pendulum-swingup", "vgbp-lstd", trials)[1] for _ in range(repeats)]
+    walls, cpus = [], []
+    for _ in range(repeats):
+        t0 = time.process_time()
+        walls.append(steps_per_second("pendulum-swingup", "vgbp-lstd", trials)[1])
+        cpus.append(time.process_time() - t0)  # includes env loading, excludes waiting
     print(
         f"\n## full run: one {trials}-trial vgbp-lstd pendulum repetition: {min(walls):.2f} s"
-        f" of learning (best of {repeats}; all: {', '.join(f'{w:.2f}' for w in walls)})"
+        f" of learning (best of {repeats}; all: {', '.join(f'{w:.2f}' for w in walls)});"
+        f" CPU time of the whole repetition {min(cpus):.2f} s"
     )
 
 
