@@ -35,7 +35,7 @@ def _check_agent(cls, spec, params) -> None:
 
 
 def cmd_list(args: argparse.Namespace) -> int:
-    from lrsel.agents import AGENTS
+    from lrsel.agents import AGENTS, FAMILIES
     from lrsel.spec import load_spec, task_names
     from lrsel.variants import EFFECTS
 
@@ -46,10 +46,15 @@ def cmd_list(args: argparse.Namespace) -> int:
         for vname, v in spec.variants.items():
             print(f"    --variant {vname:<14} {v.description}")
     print("agents:")
-    for name, cls in AGENTS.items():
-        print(f"  {name:<20} {cls.description}")
-        for key, p in cls.params.items():
-            print(f"    --set {key}=...  {p.doc}")
+    for family in FAMILIES:
+        members = [(n, c) for n, c in AGENTS.items() if c.tags[0] == family]
+        if members:
+            print(f"  {family}:")
+        for name, cls in members:
+            print(f"    {name:<18} {cls.description()} [{', '.join(cls.tags[1:])}]")
+            for key, p in cls.params.items():
+                unit = f" [{p.unit}]" if p.unit else ""
+                print(f"      --set {key}=...  {p.doc}{unit}; {p.accepted()}")
     print("effects (variant building blocks):")
     for name, e in EFFECTS.items():
         print(f"  {name:<20} {e.description} ({', '.join(e.domains)})")

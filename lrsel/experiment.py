@@ -133,7 +133,8 @@ def run_repetition(
                 states[k] = env.task.last_state
                 if observer is not None:
                     obs_buf[k], act_buf[k], rew_buf[k] = s_next, env.task.applied_action, ts.reward
-                    greedy_buf[k] = getattr(agent, "last_greedy_action", np.nan)
+                    g = agent.last_greedy_action
+                    greedy_buf[k] = np.nan if g is None else g
                     qpos_buf[k] = env.physics.data.qpos
                 k += 1
                 s = s_next

@@ -12,6 +12,11 @@ def wrap_angle(x: np.ndarray | float) -> np.ndarray | float:
     return (x + np.pi) % (2.0 * np.pi) - np.pi
 
 
+def angle_periods(periodic) -> list[float | None]:
+    """Per component: 2π for a wrapped angle, ``None`` otherwise (LLR ``periods``)."""
+    return [2.0 * np.pi if p else None for p in periodic]
+
+
 class QuadraticReward:
     """r(k+1) = −s(k+1)ᵀ Q s(k+1) − a(k)ᵀ P a(k)  (eqs. 4-12, 6-38), Q and P diagonal.
 

@@ -2,8 +2,10 @@
 
 An effect is a parameterised change with a documented meaning:
 
-* ``model`` effects edit the ``mujoco.MjSpec`` before it is compiled (masses, lengths,
-  friction, rotor inertia, backlash, motor constants, actuator gain, the ``ideal`` arm);
+* ``model`` effects edit the ``mujoco.MjSpec`` before it is compiled: friction, damping,
+  rotor inertia and actuator gain here (on the joints each domain names as its drive), and
+  each domain's own (masses, lengths, backlash, motor constants, the ``ideal`` arm), declared
+  in ``lrsel.domains``;
 * ``env`` effects wrap the dm_control environment (``lrsel.wrappers``): control period,
   action delay, sensor noise, encoder quantisation, faulty readings, finite-difference
   velocity, and whether the reward is computed from the true or the measured state.
@@ -18,8 +20,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
@@ -27,8 +29,8 @@ import numpy as np
 from lrsel.errors import UserError, unknown
 from lrsel.spec import TaskSpec, Variant
 
-# Joints where each domain's drive friction and rotor inertia act.
-DRIVE_JOINTS = {"pendulum": ("hinge",), "arm": ("motor1", "motor2")}
+if TYPE_CHECKING:
+    from lrsel.domains.base import Domain
 
 
 # -- value parsers --------------------------------------------------------------------
@@ -44,14 +46,14 @@ def _number(name: str, value: Any) -> float:
     return x
 
 
-def _positive(name: str, value: Any) -> float:
+def positive(name: str, value: Any) -> float:
     x = _number(name, str(value).removesuffix("x"))
     if not x > 0:
         raise UserError(f"effect {name} needs a positive number, got {value!r}")
     return x
 
 
-def _non_negative(name: str, value: Any) -> float:
+def non_negative(name: str, value: Any) -> float:
     x = _number(name, value)
     if x < 0:
         raise UserError(f"effect {name} needs a number >= 0, got {value!r}")
@@ -62,8 +64,8 @@ def _scale_or_add(name: str, value: Any) -> tuple[str, float]:
     """``"2x"`` → ("scale", 2.0); ``0.01`` → ("add", 0.01)."""
     text = str(value).strip()
     if text.endswith("x"):
-        return "scale", _non_negative(name, text[:-1])
-    return "add", _non_negative(name, text)
+        return "scale", non_negative(name, text[:-1])
+    return "add", non_negative(name, text)
 
 
 def _steps(name: str, value: Any) -> int:
@@ -73,13 +75,13 @@ def _steps(name: str, value: Any) -> int:
     return int(x)
 
 
-def _flag(name: str, value: Any) -> bool:
-    text = str(value).strip().lower()
-    if text in ("1", "true", "yes", "on"):
-        return True
-    if text in ("0", "false", "no", "off"):
-        return False
-    raise UserError(f"effect {name} needs true or false, got {value!r}")
+def flag(name: str, value: Any) -> bool:
+    from lrsel.agents.params import parse_bool
+
+    flag = value if isinstance(value, bool) else parse_bool(str(value))
+    if flag is None:
+        raise UserError(f"effect {name} needs true or false, got {value!r}")
+    return flag
 
 
 def _probability(name: str, value: Any) -> float:
@@ -93,15 +95,15 @@ def _angle(name: str, value: Any) -> float:
     """An angle in rad, or in degrees with a ``deg`` suffix (``"1deg"``)."""
     text = str(value).strip()
     if text.endswith("deg"):
-        return math.radians(_non_negative(name, text[:-3]))
-    return _non_negative(name, text)
+        return math.radians(non_negative(name, text[:-3]))
+    return non_negative(name, text)
 
 
 def _sigmas(name: str, value: Any) -> tuple[float, ...]:
     """One standard deviation for every state component, or one per component
     (a TOML list, or ``"0.01:0.1"`` inline), in the components' units."""
     parts = value if isinstance(value, (list, tuple)) else str(value).split(":")
-    return tuple(_non_negative(name, p) for p in parts)
+    return tuple(non_negative(name, p) for p in parts)
 
 
 def _choice(*options: str) -> Callable[[str, Any], str]:
@@ -113,63 +115,48 @@ def _choice(*options: str) -> Callable[[str, Any], str]:
     return parse
 
 
-# -- model edits ----------------------------------------------------------------------
+# -- model edits shared by every domain; each domain names its own elements ----------------
 def _apply_scale_or_add(current: float, op: tuple[str, float]) -> float:
     kind, x = op
     return current * x if kind == "scale" else current + x
 
 
-def _friction_joints(spec: mujoco.MjSpec, op, domain: str) -> list:
-    """``Nx`` acts on every joint, an added amount on the drive joints only (the arm's
-    gearbox, the pendulum's motor hinge)."""
-    return spec.joints if op[0] == "scale" else [spec.joint(j) for j in DRIVE_JOINTS[domain]]
+def _friction_joints(spec: mujoco.MjSpec, op, domain: Domain) -> list:
+    """``Nx`` acts on every joint, an added amount on the domain's drive joints only (the
+    arm's gearbox, the pendulum's motor hinge)."""
+    return spec.joints if op[0] == "scale" else [spec.joint(j) for j in domain.drive_joints]
 
 
-def _edit_friction(spec: mujoco.MjSpec, op, domain: str) -> None:
+def _edit_friction(spec: mujoco.MjSpec, op, domain: Domain) -> None:
     """Coulomb friction (N m) on ``_friction_joints``."""
     for j in _friction_joints(spec, op, domain):
         j.frictionloss = _apply_scale_or_add(j.frictionloss, op)
 
 
-def _edit_damping(spec: mujoco.MjSpec, op, domain: str) -> None:
+def _edit_damping(spec: mujoco.MjSpec, op, domain: Domain) -> None:
     """Viscous damping (N m s) on ``_friction_joints``."""
     for j in _friction_joints(spec, op, domain):
         j.damping = [_apply_scale_or_add(j.damping[0], op), 0.0, 0.0]
 
 
-def _edit_rotor_inertia(spec: mujoco.MjSpec, op, domain: str) -> None:
+def _edit_rotor_inertia(spec: mujoco.MjSpec, op, domain: Domain) -> None:
     """Reflected rotor (gearbox) inertia on the drive joints, armature in kg m²."""
-    for name in DRIVE_JOINTS[domain]:
+    for name in domain.drive_joints:
         j = spec.joint(name)
         j.armature = _apply_scale_or_add(j.armature, op)
 
 
-def _edit_backlash(spec: mujoco.MjSpec, delta: float, domain: str) -> None:
-    """Backlash half-width δ in rad (the gap is [−δ, δ])."""
-    for i in (1, 2):
-        spec.tendon(f"gap{i}").range = [-delta, delta]
+def _scale_gain(spec: mujoco.MjSpec, s: float, domain: Domain) -> None:
+    """Actuator gain × s, as the transmission ratio (gear): the arm's torque per command; for
+    the DC motor both the torque per volt and the back-EMF, as a gearbox error would."""
+    for a in spec.actuators:
+        a.gear[0] *= s
 
 
-def _edit_ideal(spec: mujoco.MjSpec, on: bool, domain: str) -> None:
-    """Keep only the rigid two-link core: no rotors, backlash, friction, damping, armature."""
-    if not on:
-        return
-    for i in (1, 2):
-        spec.actuator(f"tau{i}").target = f"psi{i}"
-        spec.delete(spec.tendon(f"gap{i}"))
-        spec.delete(spec.body(f"rotor{i}"))
-    for joint in spec.joints:
-        joint.frictionloss = 0.0
-        joint.damping = [0.0, 0.0, 0.0]
-        joint.armature = 0.0
-    # Without friction constraints RK4 is cheap and 4th-order accurate, which lets the core
-    # be compared with the textbook manipulator equations to 1e-4 rad.
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
+def scale_mass(body: str) -> Callable:
+    """Edit: mass of ``body`` × s, with its inertia about the centre of mass × s."""
 
-
-def _scale_mass(body: str) -> Callable:
-    def edit(spec: mujoco.MjSpec, s: float, domain: str) -> None:
-        """Mass × s, with the inertia about the centre of mass × s (same shape, denser)."""
+    def edit(spec: mujoco.MjSpec, s: float, domain: Domain) -> None:
         b = spec.body(body)
         b.mass = b.mass * s
         b.inertia = np.asarray(b.inertia) * s
@@ -177,10 +164,12 @@ def _scale_mass(body: str) -> Callable:
     return edit
 
 
-def _scale_length(body: str, children: tuple[str, ...], sites: tuple[str, ...]) -> Callable:
-    def edit(spec: mujoco.MjSpec, s: float, domain: str) -> None:
-        """Link length × s: centre of mass, geometry and what the link carries move out
-        with it; the inertia about the centre of mass × s² (same mass)."""
+def scale_length(body: str, children: tuple[str, ...] = (), sites: tuple[str, ...] = ()):
+    """Edit: length of link ``body`` × s. Its centre of mass, geometry and what it carries
+    (``children`` bodies, ``sites``) move out with it; the inertia about the centre of mass
+    × s² (same mass)."""
+
+    def edit(spec: mujoco.MjSpec, s: float, domain: Domain) -> None:
         b = spec.body(body)
         b.ipos = np.asarray(b.ipos) * s
         b.inertia = np.asarray(b.inertia) * s * s
@@ -195,136 +184,96 @@ def _scale_length(body: str, children: tuple[str, ...], sites: tuple[str, ...]) 
     return edit
 
 
-def _scale_motor(index: int) -> Callable:
-    def edit(spec: mujoco.MjSpec, s: float, domain: str) -> None:
-        """DC motor parameter × s (gainprm holds [R, K])."""
-        spec.actuator("motor").gainprm[index] *= s
+def scale_gainprm(actuator: str, index: int) -> Callable:
+    """Edit: entry ``index`` of the actuator's ``gainprm`` × s (e.g. a DC motor's [R, K])."""
+
+    def edit(spec: mujoco.MjSpec, s: float, domain: Domain) -> None:
+        spec.actuator(actuator).gainprm[index] *= s
 
     return edit
 
 
-def _scale_gain(spec: mujoco.MjSpec, s: float, domain: str) -> None:
-    """Actuator gain × s, as the transmission ratio (gear): the arm's torque per command; for
-    the DC motor both the torque per volt and the back-EMF, as a gearbox error would."""
-    for a in spec.actuators:
-        a.gear[0] *= s
-
-
 @dataclass(frozen=True)
 class Effect:
-    """A documented, parameterised change; ``edit`` for model effects, else an env effect."""
+    """A documented, parameterised change; ``edit`` for model effects, else an env effect.
+
+    ``domains`` lists the domains it applies to (empty: every domain)."""
 
     name: str
     description: str
-    domains: tuple[str, ...]
     parse: Callable[[str, Any], Any]
-    edit: Callable[[mujoco.MjSpec, Any, str], None] | None = None
+    edit: Callable[[mujoco.MjSpec, Any, Domain], None] | None = None
+    domains: tuple[str, ...] = ()
 
 
-P, A = ("pendulum",), ("arm",)
-BOTH = ("pendulum", "arm")
-EFFECTS: dict[str, Effect] = {
+GENERIC_EFFECTS: dict[str, Effect] = {
     e.name: e
     for e in [
         Effect(
-            "ideal",
-            "rigid-body core only (no friction, backlash, armature), RK4",
-            A,
-            _flag,
-            _edit_ideal,
-        ),
-        Effect(
-            "backlash", "gearbox backlash half-width delta, rad", A, _non_negative, _edit_backlash
-        ),
-        Effect(
             "friction",
             "Coulomb friction: Nx scales all, a number adds N m on the drive",
-            BOTH,
             _scale_or_add,
             _edit_friction,
         ),
         Effect(
             "damping",
             "viscous damping: Nx scales all, a number adds N m s on the drive",
-            BOTH,
             _scale_or_add,
             _edit_damping,
         ),
         Effect(
             "rotor_inertia",
             "gearbox/rotor inertia on the drive: Nx or added kg m^2",
-            BOTH,
             _scale_or_add,
             _edit_rotor_inertia,
         ),
-        Effect(
-            "mass",
-            "pendulum mass scale (inertia scales with it)",
-            P,
-            _positive,
-            _scale_mass("pole"),
-        ),
-        Effect(
-            "length",
-            "pendulum length scale (COM distance; inertia x s^2)",
-            P,
-            _positive,
-            _scale_length("pole", (), ()),
-        ),
-        Effect("mass1", "link 1 mass scale", A, _positive, _scale_mass("link1")),
-        Effect("mass2", "link 2 mass scale", A, _positive, _scale_mass("link2")),
-        Effect(
-            "length1",
-            "link 1 length scale (moves the elbow)",
-            A,
-            _positive,
-            _scale_length("link1", ("rotor2", "link2"), ()),
-        ),
-        Effect(
-            "length2", "link 2 length scale", A, _positive, _scale_length("link2", (), ("tip",))
-        ),
-        Effect(
-            "motor_K",
-            "DC motor constant K scale (torque and back-EMF)",
-            P,
-            _positive,
-            _scale_motor(1),
-        ),
-        Effect("motor_R", "DC motor resistance R scale", P, _positive, _scale_motor(0)),
-        Effect("gain", "actuator gain (transmission) scale", BOTH, _positive, _scale_gain),
+        Effect("gain", "actuator gain (transmission) scale", positive, _scale_gain),
         Effect(
             "control_period",
             "control (sampling) period in s, a multiple of the time step",
-            BOTH,
-            _positive,
+            positive,
         ),
-        Effect("delay", "action delay in control steps", BOTH, _steps),
-        Effect(
-            "noise", "Gaussian sensor noise std per state component (one, or a:b:..)", BOTH, _sigmas
-        ),
-        Effect("quantisation", "encoder resolution of the angles, rad or Ndeg", BOTH, _angle),
-        Effect(
-            "faults", "probability per sample that an angle reading is faulty", BOTH, _probability
-        ),
-        Effect(
-            "fault_offset",
-            "size of a faulty reading's jump, rad (default 1.5)",
-            BOTH,
-            _non_negative,
-        ),
-        Effect("fault_length", "consecutive samples a fault lasts (default 1)", BOTH, _steps),
-        Effect(
-            "fd_velocity", "velocities by finite differences of the measured angles", BOTH, _flag
-        ),
+        Effect("delay", "action delay in control steps", _steps),
+        Effect("noise", "Gaussian sensor noise std per state component (one, or a:b:..)", _sigmas),
+        Effect("quantisation", "encoder resolution of the angles, rad or Ndeg", _angle),
+        Effect("faults", "probability per sample that an angle reading is faulty", _probability),
+        Effect("fault_offset", "size of a faulty reading's jump, rad (default 1.5)", non_negative),
+        Effect("fault_length", "consecutive samples a fault lasts (default 1)", _steps),
+        Effect("fd_velocity", "velocities by finite differences of the measured angles", flag),
         Effect(
             "reward_from",
             "reward and termination from the true or the observed state",
-            BOTH,
             _choice("true", "observed"),
         ),
     ]
 }
-ENV_EFFECTS = {name for name, e in EFFECTS.items() if e.edit is None}
+ENV_EFFECTS = {name for name, e in GENERIC_EFFECTS.items() if e.edit is None}
+
+
+def effects_for(domain: str) -> dict[str, Effect]:
+    """Every effect that applies to ``domain``: the shared ones and the domain's own."""
+    from lrsel.domains import domain_of
+
+    return {**GENERIC_EFFECTS, **{e.name: e for e in domain_of(domain).effects}}
+
+
+def all_effects() -> dict[str, Effect]:
+    """Every effect of every domain, each with the domains it applies to (for listings)."""
+    from lrsel.domains import DOMAINS
+
+    out = {k: replace(e, domains=tuple(DOMAINS)) for k, e in GENERIC_EFFECTS.items()}
+    for name, d in DOMAINS.items():
+        for e in d.effects:
+            out[e.name] = replace(
+                e, domains=(*out[e.name].domains, name) if e.name in out else (name,)
+            )
+    return out
+
+
+def __getattr__(name: str):
+    if name == "EFFECTS":  # every effect, built when first asked for (the domains import us)
+        return all_effects()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @dataclass(frozen=True)
@@ -337,10 +286,14 @@ class ResolvedVariant:
     domain: str = ""
 
     def edit(self, spec: mujoco.MjSpec) -> None:
+        from lrsel.domains import domain_of
+
+        domain = domain_of(self.domain)
+        effects = effects_for(self.domain)
         for name, value in self.effects.items():
-            effect = EFFECTS[name]
+            effect = effects[name]
             if effect.edit is not None:
-                effect.edit(spec, value, self.domain)
+                effect.edit(spec, value, domain)
 
 
 def parse_inline(task: TaskSpec, text: str) -> Variant:
@@ -370,13 +323,13 @@ def resolve_variant(task: TaskSpec, name: str) -> ResolvedVariant:
     else:
         raise unknown(f"variant of {task.name}", name, list(task.variants) + ["EFFECT=VALUE,..."])
     parsed: dict[str, Any] = {}
+    effects = effects_for(task.domain)
     for effect_name, value in variant.effects.items():
-        if effect_name not in EFFECTS:
-            raise unknown(f"effect in variant {variant.name!r}", effect_name, EFFECTS)
-        effect = EFFECTS[effect_name]
-        if task.domain not in effect.domains:
-            raise UserError(f"effect {effect_name!r} does not apply to the {task.domain} task")
-        parsed[effect_name] = effect.parse(effect_name, value)
+        if effect_name not in effects:
+            if effect_name in all_effects():
+                raise UserError(f"effect {effect_name!r} does not apply to the {task.domain} task")
+            raise unknown(f"effect in variant {variant.name!r}", effect_name, all_effects())
+        parsed[effect_name] = effects[effect_name].parse(effect_name, value)
     noise = parsed.get("noise")
     if noise is not None and len(noise) not in (1, task.state_dim):
         raise UserError(f"effect noise needs 1 or {task.state_dim} values, got {len(noise)}")

@@ -169,7 +169,7 @@ def bench_lstd_case(f: RbfGrid) -> None:
     def bat_trial() -> None:
         for _ in range(TRIAL):
             record()
-        bat.end_of_trial()  # one GEMM into A, LU solve, dgecon condition estimate
+        bat.end_trial()  # one GEMM into A, LU solve, dgecon condition estimate
 
     t_trial = per_call(bat_trial, 1, repeat=2 if big else 3)
     t_record = per_call(record, 50 if big else 400)
@@ -183,8 +183,8 @@ def bench_lstd_case(f: RbfGrid) -> None:
     for i in range(TRIAL):
         a.update(Phi[i], R[i], Phi[i + 1])
         c.update(Phi[i], R[i], Phi[i + 1])
-    a.end_of_trial()
-    c.end_of_trial()
+    a.end_trial()
+    c.end_trial()
     rel = np.abs(a.theta - c.theta).max() / np.abs(c.theta).max()
     print(f"  {'':<44} (recursive vs batched theta: rel. diff {rel:.1e}, cond_1(A) {c.cond:.2g})")
 

@@ -116,7 +116,7 @@ def test_refuses_to_overwrite_results(tmp_path):
         (("run", "pendulum-swingup", "--agent", "vgbp-lstd", "--set", "nosuch=1"), "valid keys: "),
         (
             ("run", "pendulum-swingup", "--agent", "vgbp-lstd", "--set", "q=abc"),
-            "q='abc': expected a float",
+            "q=abc: expected a finite number > 0",
         ),
         (("run", "pendulum-swingup", "--agent", "vgbp-lstd", "--set", "q"), "key=value"),
         (

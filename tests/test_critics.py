@@ -83,7 +83,7 @@ def test_lstd0_tabular_equals_exact_value_function(mode):
     # (and the Sherman–Morrison rounding of the per-step mode) below 1e-8
     critic = LstdCritic(tabular(), gamma=GAMMA, lam=0.0, q=1e-8, mode=mode, cond_warn=None)
     exact_tour(critic)
-    critic.end_of_trial()
+    critic.end_trial()
     np.testing.assert_allclose(critic.theta, V_EXACT, rtol=1e-8, atol=1e-8)
     np.testing.assert_allclose(critic.value(np.arange(5.0)[:, None]), V_EXACT, rtol=1e-8)
 
@@ -99,7 +99,7 @@ def test_lstd_terminal_transition_uses_zero_next_value():
         for s, row in enumerate(SUCC):
             for t in row:
                 critic.observe([float(s)], R[s], [float(t)], terminal=s == 4)
-    critic.end_of_trial()
+    critic.end_trial()
     np.testing.assert_allclose(critic.theta, np.r_[V_sub, V4], rtol=1e-8)
 
 
@@ -115,8 +115,8 @@ def test_recursive_and_batched_lstd_agree_with_direct_solution(trace_decay):
             d1 = rec.observe(s, r, s2, term)
             d2 = bat.observe(s, r, s2, term)
             assert np.isfinite(d1) and np.isfinite(d2)
-        rec.end_of_trial()
-        bat.end_of_trial()
+        rec.end_trial()
+        bat.end_trial()
     theta, A, b = direct_lstd(f, trials, 0.97, 0.3, 0.5, trace_decay)
     np.testing.assert_allclose(rec.theta, bat.theta, rtol=1e-8, atol=1e-8)
     np.testing.assert_allclose(bat.theta, theta, rtol=1e-8, atol=1e-8)
@@ -144,7 +144,7 @@ def test_batched_lstd_solves_only_at_block_end():
         for s, r, s2, term in trajectory(f, 20):
             critic.observe(s, r, s2, term)
         theta_before = critic.theta.copy()
-        critic.end_of_trial()
+        critic.end_trial()
     np.testing.assert_allclose(theta_before, 2.0)  # unchanged inside the block
     assert not np.allclose(critic.theta, 2.0)
 
@@ -161,7 +161,7 @@ def test_lstd_conditioning_is_reported_and_warned(mode):
         critic.observe(s, -1.0, s2)
         s = s2
     with pytest.warns(IllConditionedWarning, match="ill conditioned"):
-        critic.end_of_trial()
+        critic.end_trial()
     exact = np.linalg.cond(critic.A, 1)
     assert critic.cond > 1e6
     if mode == "per_step":
@@ -174,7 +174,7 @@ def test_lstd_conditioning_is_reported_and_warned(mode):
         quiet.observe(s, r, s2, term)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        quiet.end_of_trial()
+        quiet.end_trial()
     assert 1.0 <= quiet.cond < 1e8
 
 
@@ -196,7 +196,7 @@ def test_forgetting_re_adds_prior_share():
         for i, trial in enumerate(trials):
             for s, r, s2, term in trial:
                 critic.observe(s, r, s2, term)
-            critic.end_of_trial()
+            critic.end_trial()
             if i == 0:
                 critic.forget(0.7)  # eq 4-10
         theta, A, _ = direct_lstd(f, trials, 0.95, 0.4, 0.01, forget_after=(0, 0.7))
@@ -220,7 +220,7 @@ def test_td_lambda_approaches_exact_value_function(traces):
         critic.update(phi[s], R[s], phi[t])
         s = t
         if (k + 1) % 500 == 0:
-            critic.end_of_trial()
+            critic.end_trial()
     err = np.abs(critic.theta - V_EXACT).max()
     assert err < 0.06 * np.abs(V_EXACT).max()
     assert err < err0 / 15
@@ -236,7 +236,7 @@ def test_td_update_follows_eqs_6_15_to_6_17():
     d2 = critic.observe([1.0], 0.0, [4.0], terminal=True)  # V(s') = 0
     assert d2 == pytest.approx(0.0 - 2.0)
     np.testing.assert_allclose(critic.trace, [0.8, 1, 0, 0, 0])  # λ e + φ, no γ
-    critic.end_of_trial()
+    critic.end_trial()
     np.testing.assert_array_equal(critic.trace, 0.0)
     conv = TdCritic(f, alpha=0.5, gamma=0.9, lam=0.8, trace_decay="gamma_lambda")
     conv.observe([0.0], 1.0, [1.0])
@@ -298,7 +298,7 @@ def test_lstdq_equals_direct_least_squares_solution():
             for c in crit.values():
                 c.observe(s, r, s2, term, psi=psi)
         for c in crit.values():
-            c.end_of_trial()
+            c.end_trial()
         if trial == 1:  # actor update: forget with the prior re-added (eq 4-10)
             A = 0.9 * A + 0.1 * q * np.eye(n)
             b = 0.9 * b
@@ -320,7 +320,7 @@ def test_lstdq_recovers_the_natural_gradient_of_a_gaussian_bandit():
     critic = LstdQCritic(f, 1, gamma=0.0, lam=0.0, q=1e-6, cond_warn=None)
     for a in RNG.normal(mu, sigma, size=20000):
         critic.observe([0.0], -((a - a_star) ** 2), [0.0], psi=[(a - mu) / sigma**2])
-    critic.end_of_trial()
+    critic.end_trial()
     natural = -2.0 * sigma**2 * (mu - a_star)
     assert critic.w[0] == pytest.approx(natural, rel=0.02)
     assert critic.advantage([1.0]) == pytest.approx(critic.w[0])
@@ -373,7 +373,7 @@ def test_llr_critic_learns_a_chain():
         for i, x in enumerate(xs):
             term = i == len(xs) - 1
             critic.observe([x], -1.0, [x + 0.1], terminal=term)
-        critic.end_of_trial()
+        critic.end_trial()
     m = len(xs) - np.arange(len(xs))
     exact = -(1 - gamma**m) / (1 - gamma)
     learned = critic.value(xs[:, None])

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from collections import defaultdict
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ from lrsel.cli import main
 from lrsel.critics import TdCritic
 from lrsel.experiment import RunConfig, RunObserver, run_repetition
 from lrsel.features import RbfGrid
+from lrsel.features.base import grid_states
 from lrsel.inspect.heatmaps import map_plane, trajectory_strips, value_map
 from lrsel.spec import load_spec
 
@@ -149,11 +151,12 @@ def test_value_map_of_hand_set_critics():
     x, y = plane.axes()
     assert x[0] == pytest.approx(-1.2 + 0.24) and y[0] == pytest.approx(1.2 - 0.3)
 
-    class Linear:  # V(s) = w·s + 1
+    class Linear:  # an agent whose V(s) = w·s + 1
         w = np.array([2.0, 5.0, -3.0, 7.0])
 
-        def value(self, S):
-            return S @ self.w + 1.0
+        def value_map(self, axes):
+            S, shape = grid_states(axes, 4)
+            return (S @ self.w + 1.0).reshape(shape)
 
     expected = 2.0 * x[None, :] - 3.0 * y[:, None] + 1.0
     np.testing.assert_allclose(value_map(Linear(), plane), expected)
@@ -162,7 +165,7 @@ def test_value_map_of_hand_set_critics():
     rbf = RbfGrid([-1.2, -0.8, -1.2, -0.8], [1.2, 0.8, 1.2, 0.8], [5, 3, 5, 3])
     theta = np.arange(rbf.n_features, dtype=float) - 100.0
     critic = TdCritic(rbf, alpha=0.1, gamma=0.97, lam=0.5, theta0=theta)
-    grid = value_map(critic, plane)
+    grid = value_map(SimpleNamespace(value_map=critic.value_on_grid), plane)
     np.testing.assert_allclose(grid, critic.value(plane.states()).reshape(4, 5), rtol=1e-12)
 
 

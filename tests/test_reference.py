@@ -13,12 +13,12 @@ from scipy.linalg import solve_discrete_are
 from scipy.optimize import minimize
 
 import lrsel
+from lrsel.domains.pendulum_swings import heuristic_swings
 from lrsel.errors import UserError
 from lrsel.reference import compute, normalised_score, reference_returns, store
 from lrsel.reference.cli import add_parser
 from lrsel.reference.compute import optimise_start, task_problems
 from lrsel.reference.dynamics import ControlStep
-from lrsel.reference.heuristics import heuristic_swings
 from lrsel.reference.ilqr import box_qp, ilqr
 from lrsel.reference.lqr import discounted_lqr
 from lrsel.reference.policy import FeedbackPolicy, run_trial

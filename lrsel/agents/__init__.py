@@ -1,21 +1,13 @@
-"""Agents registered by name."""
+"""Agents, registered by name with tags (``lrsel.agents.registry``).
+
+Importing this package imports every agent module, which registers its classes.
+"""
 
 from __future__ import annotations
 
-from lrsel.agents.base import Agent, Param
-from lrsel.agents.baselines import RandomAgent, ZeroAgent
-from lrsel.agents.vgbp import VgbpLlr, VgbpLstd, VgbpTd
-from lrsel.errors import unknown
+from lrsel.agents import baselines, vgbp  # noqa: F401 - registration
+from lrsel.agents.base import Agent
+from lrsel.agents.params import Param
+from lrsel.agents.registry import AGENTS, FAMILIES, agent_class, register, tagged
 
-AGENTS: dict[str, type[Agent]] = {
-    cls.name: cls for cls in (ZeroAgent, RandomAgent, VgbpLstd, VgbpLlr, VgbpTd)
-}
-
-
-def agent_class(name: str) -> type[Agent]:
-    if name not in AGENTS:
-        raise unknown("agent", name, AGENTS)
-    return AGENTS[name]
-
-
-__all__ = ["AGENTS", "Agent", "Param", "agent_class"]
+__all__ = ["AGENTS", "FAMILIES", "Agent", "Param", "agent_class", "register", "tagged"]

@@ -9,9 +9,13 @@ Conventions shared by every critic in :mod:`lrsel.critics`:
   (eq 6-15). ``terminal=True`` marks a true terminal state s' (e.g. the arm leaving its
   operating range): then V(s') is taken as 0, i.e. φ(s') = 0. A time-limit truncation is
   *not* terminal: pass ``terminal=False`` and the critic bootstraps from s'.
-* ``end_of_trial()`` is called once after the last transition of every trial (it resets the
+* ``end_trial()`` is called once after the last transition of every trial (it resets the
   eligibility trace; batched critics may solve there); ``solve()`` forces the parameters to
   be recomputed from the statistics gathered so far (a no-op for incremental critics).
+* Linear critics own their feature cache: ``observe(s, r, s', ...)`` evaluates φ(s') once and
+  keeps it (with ∂φ/∂s' when ``cache_jacobian``), so the next ``observe`` from s' and a
+  ``value``/``gradient`` query at s' in between reuse it. Only ``observe`` writes the cache;
+  queries read it, so querying a critic never changes a later result.
 
 Eligibility traces. The thesis writes ``e ← λ e + ∂V(s_k)/∂θ`` (eqs 2-32, 6-16, 6-33): the
 trace decays with λ alone. The conventional TD(λ)/LSTD(λ) decay is γλ. Both are offered,
@@ -27,9 +31,9 @@ from typing import Literal
 import numpy as np
 
 from lrsel.checks import as_scalar, as_states, as_unit, as_vector
-from lrsel.features.base import Features
+from lrsel.features.base import Features, SeparableGrid, grid_states
 
-__all__ = ["Critic", "LinearCritic", "TraceDecay", "trace_factor"]
+__all__ = ["Critic", "LinearCritic", "LinearValue", "TraceDecay", "trace_factor"]
 
 TraceDecay = Literal["lambda", "gamma_lambda"]
 
@@ -65,7 +69,13 @@ class Critic(ABC):
     def observe(self, s: np.ndarray, r: float, s_next: np.ndarray, terminal: bool = False) -> float:
         """Learn from the transition (s, r, s'); returns δ before the update."""
 
-    def end_of_trial(self) -> None:  # noqa: B027 - optional hook, no-op by default
+    def value_on_grid(self, axes) -> np.ndarray:
+        """V on the tensor grid spanned by ``axes`` (one coordinate array or value per state
+        component), shape ``(P_0, …)``: one batched ``value`` call."""
+        S, shape = grid_states(axes, self.dim)
+        return np.asarray(self.value(S), dtype=float).reshape(shape)
+
+    def end_trial(self) -> None:  # noqa: B027 - optional hook, no-op by default
         """Close a trial: reset the eligibility trace (and solve, for batched critics)."""
 
     def solve(self) -> None:  # noqa: B027 - optional hook, no-op by default
@@ -76,14 +86,14 @@ class Critic(ABC):
         """Return to the initial, untrained state."""
 
 
-class LinearCritic(Critic):
-    """V(s) = θᵀ φ(s) on a :class:`lrsel.features.Features` map (eqs 2-30, 6-23).
+class LinearValue:
+    """V(s) = θᵀ φ(s) on a :class:`lrsel.features.Features` map (eqs 2-30, 6-23), with
+    ∂V/∂s = θᵀ ∂φ/∂s (eq 6-31), a one-state feature cache, and heat maps on grids.
 
-    ∂V/∂s = θᵀ ∂φ/∂s (eq 6-31). Subclasses implement :meth:`update` on feature vectors;
-    :meth:`observe` evaluates the features and calls it.
+    Subclasses provide ``theta`` and call :meth:`_transition_features` from their ``observe``.
     """
 
-    def __init__(self, features: Features, gamma: float, lam: float, trace_decay: TraceDecay):
+    def __init__(self, features: Features, cache_jacobian: bool = False) -> None:
         if not isinstance(features, Features):
             raise ValueError(
                 f"features: expected a Features instance, got {type(features).__name__}"
@@ -91,6 +101,90 @@ class LinearCritic(Critic):
         self.features = features
         self.dim = features.dim
         self.n_features = features.n_features
+        self.cache_jacobian = bool(cache_jacobian)
+        self._memo_state = np.full(self.dim, np.nan)  # NaN never equals a state: empty
+        self._memo_phi = np.zeros(self.n_features)
+        self._memo_jac: np.ndarray | None = None
+
+    theta: np.ndarray
+
+    # -- the cache ---------------------------------------------------------------------
+    def _cached(self, s: np.ndarray) -> bool:
+        return bool((self._memo_state == s).all())
+
+    def _remember(self, s: np.ndarray) -> np.ndarray:
+        """φ(s) computed now and kept (with ∂φ/∂s if ``cache_jacobian``); s validated."""
+        S = s.reshape(1, -1)
+        if self.cache_jacobian:
+            phi, jac = self.features._phi_jac(S)
+            self._memo_jac = jac[0]
+        else:
+            phi = self.features._phi(S)
+            self._memo_jac = None
+        self._memo_state[:] = s
+        self._memo_phi = phi[0]
+        return self._memo_phi
+
+    def _transition_features(
+        self, s: np.ndarray, s_next: np.ndarray, terminal: bool
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """φ(s) (from the cache if s is the last s') and φ(s'), which is cached; with
+        ``terminal`` φ(s') is not needed (``None``) and the cache is left alone."""
+        s = as_vector(s, self.dim, "s")
+        s_next = as_vector(s_next, self.dim, "s_next")
+        phi = self._memo_phi if self._cached(s) else self.features._phi(s.reshape(1, -1))[0]
+        if terminal:
+            return phi, None
+        return phi, self._remember(s_next)
+
+    # -- queries (they read the cache, never write it) ---------------------------------
+    def value(self, s: np.ndarray) -> float | np.ndarray:
+        S, batched = as_states(s, self.dim, "s")
+        if not batched and self._cached(S[0]):
+            return float(self._memo_phi @ self.theta)
+        v = self.features._phi(S) @ self.theta
+        return v if batched else float(v[0])
+
+    def gradient(self, s: np.ndarray) -> np.ndarray:
+        S, batched = as_states(s, self.dim, "s")
+        if batched:
+            return self.value_and_gradient(S)[1]
+        if self._memo_jac is not None and self._cached(S[0]):
+            return self._memo_jac.T @ self.theta
+        return self.features._phi_jac(S)[1][0].T @ self.theta
+
+    def value_and_gradient(self, s: np.ndarray) -> tuple[float | np.ndarray, np.ndarray]:
+        S, batched = as_states(s, self.dim, "s")
+        phi, jac = self.features._phi_jac(S)
+        th = self.theta
+        v = phi @ th
+        g = np.einsum("bnd,n->bd", jac, th)
+        return (v, g) if batched else (float(v[0]), g[0])
+
+    def value_on_grid(self, axes) -> np.ndarray:
+        """V on the tensor grid spanned by ``axes`` (one coordinate array or value per state
+        component), shape ``(P_0, …)``; one small matrix product per axis on separable
+        features, one batched evaluation otherwise."""
+        if isinstance(self.features, SeparableGrid):
+            return self.features.grid_evaluate(self.theta, axes)
+        S, shape = grid_states(axes, self.dim)
+        return (self.features._phi(S) @ self.theta).reshape(shape)
+
+
+class LinearCritic(LinearValue, Critic):
+    """A state-value critic V(s) = θᵀφ(s) (see :class:`LinearValue`) that learns with
+    :meth:`_update` on feature vectors; :meth:`observe` evaluates (and caches) the features.
+    """
+
+    def __init__(
+        self,
+        features: Features,
+        gamma: float,
+        lam: float,
+        trace_decay: TraceDecay,
+        cache_jacobian: bool = False,
+    ):
+        super().__init__(features, cache_jacobian)
         self.gamma = as_unit(gamma, "gamma")
         self.lam = as_unit(lam, "lam")
         self.trace_decay: TraceDecay = trace_decay
@@ -102,30 +196,11 @@ class LinearCritic(Critic):
     def theta(self) -> np.ndarray:
         """Current parameter vector θ ``(n,)`` (read-only view semantics)."""
 
-    def value(self, s: np.ndarray) -> float | np.ndarray:
-        S, batched = as_states(s, self.dim, "s")
-        v = self.features._phi(S) @ self.theta
-        return v if batched else float(v[0])
-
-    def gradient(self, s: np.ndarray) -> np.ndarray:
-        return self.value_and_gradient(s)[1]
-
-    def value_and_gradient(self, s: np.ndarray) -> tuple[float | np.ndarray, np.ndarray]:
-        S, batched = as_states(s, self.dim, "s")
-        phi, jac = self.features._phi_jac(S)
-        th = self.theta
-        v = phi @ th
-        g = np.einsum("bnd,n->bd", jac, th)
-        return (v, g) if batched else (float(v[0]), g[0])
-
     def observe(self, s: np.ndarray, r: float, s_next: np.ndarray, terminal: bool = False) -> float:
-        phi, phi_next = self._transition_features(s, s_next)
+        phi, phi_next = self._transition_features(s, s_next, bool(terminal))
+        if phi_next is None:
+            phi_next = phi  # ignored: a terminal s' has φ(s') = 0
         return self._update(phi, as_scalar(r, "r"), phi_next, bool(terminal))
-
-    def _transition_features(self, s: np.ndarray, s_next: np.ndarray) -> np.ndarray:
-        """φ(s) and φ(s') ``(2, n)`` for one transition, validating both states."""
-        S = np.stack([as_vector(s, self.dim, "s"), as_vector(s_next, self.dim, "s_next")])
-        return self.features._phi(S)
 
     def update(
         self, phi: np.ndarray, r: float, phi_next: np.ndarray, terminal: bool = False
@@ -144,5 +219,5 @@ class LinearCritic(Critic):
     def _update(self, phi: np.ndarray, r: float, phi_next: np.ndarray, terminal: bool) -> float:
         """:meth:`update` on validated inputs."""
 
-    def end_of_trial(self) -> None:
+    def end_trial(self) -> None:
         self.trace[:] = 0.0

@@ -176,7 +176,12 @@ class LlrCritic(Critic):
         Z = self.model._design(s, fit.indices)[:, : self.dim]
         return bool(np.einsum("ij,ij->i", Z, Z).min() < self.merge_radius**2)
 
-    def end_of_trial(self) -> None:
+    def stored_states(self) -> np.ndarray:
+        """The states of the stored value samples ``(size, d)`` (a copy)."""
+        mem = self.model.memory
+        return mem.X[: mem.size].copy()
+
+    def end_trial(self) -> None:
         self.trace[:] = 0.0
 
     def reset(self) -> None:

@@ -264,13 +264,15 @@ class LstdCritic(LinearCritic):
         ``None`` disables it.
     buffer_rows:
         Steps buffered before the rank-one terms are added to A, default 256.
+    cache_jacobian:
+        Also keep ∂φ/∂s' of the last observed s' (for agents that need ∂V/∂s there).
 
     Attributes
     ----------
     theta:
         θ ``(n,)``. ``A``, ``b``: the LSTD statistics (reading ``A`` flushes the buffer).
     cond:
-        1-norm condition number of A at the last ``end_of_trial``/``solve``.
+        1-norm condition number of A at the last ``end_trial``/``solve``.
     """
 
     def __init__(
@@ -285,21 +287,18 @@ class LstdCritic(LinearCritic):
         block_trials: int = 1,
         cond_warn: float | None = 1e8,
         buffer_rows: int = 256,
+        cache_jacobian: bool = False,
     ) -> None:
-        super().__init__(features, gamma, lam, trace_decay)
+        super().__init__(features, gamma, lam, trace_decay, cache_jacobian)
         if mode not in ("per_step", "batched"):
             raise ValueError(f"mode: expected 'per_step' or 'batched', got {mode!r}")
         self.mode: Mode = mode
         self.block_trials = as_int(block_trials, "block_trials", minimum=1)
-        n = self.n_features + self._extra_unknowns()
+        n = self.n_features
         self.system = LstdSystem(n, q, b0, mode == "per_step", buffer_rows, cond_warn)
         self.trace = np.zeros(n)
         self._u = np.empty(n)
         self.trials = 0
-
-    def _extra_unknowns(self) -> int:
-        """Unknowns beyond θ in the LSTD system (the w of LSTD-Q); 0 here."""
-        return 0
 
     @property
     def theta(self) -> np.ndarray:
@@ -330,9 +329,9 @@ class LstdCritic(LinearCritic):
             u += phi
         return self.system.record(e, u, r)
 
-    def end_of_trial(self) -> None:
+    def end_trial(self) -> None:
         """Reset the trace; per-step: refresh θ = B b; batched: solve every block."""
-        super().end_of_trial()
+        super().end_trial()
         self.trials += 1
         sysm = self.system
         if self.mode == "per_step":

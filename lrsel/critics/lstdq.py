@@ -10,27 +10,31 @@ compatible features ``ψ = ∂ ln π(s, a) / ∂ϑ`` supplied by the actor (e.g.
     [θ; w] = A⁻¹ b                                            (2-63)
 
 (eq 2-62 as printed lacks the ``b_k +``; Algorithms 2.1 and 4.1 have it.) w is the natural
-policy gradient (eq 2-55). After an actor update :meth:`forget` discounts the statistics,
-re-adding the lost share of ``A₀`` (eq 4-10) by default. ``A₀ = qI`` with q = 1e-3 and
-λ = 0.6 by default (section 4-2-2, VAC on the pendulum).
+policy gradient (eq 2-55). After an actor update :meth:`LstdQCritic.forget` discounts the
+statistics, re-adding the lost share of ``A₀`` (eq 4-10) by default. ``A₀ = qI`` with
+q = 1e-3 and λ = 0.6 by default (section 4-2-2, VAC on the pendulum).
 
-It is an :class:`lrsel.critics.LstdCritic` on ``n_c + n_w`` unknowns and shares its modes,
-conditioning report and terminal handling; ``theta`` is the V part, ``w`` the advantage part.
+It is built from the same parts as :class:`lrsel.critics.LstdCritic` — an
+:class:`lrsel.critics.LstdSystem` on ``n_c + n_w`` unknowns and the state-value reading
+``V(s) = θᵀφ_c(s)`` of :class:`lrsel.critics.LinearValue` — but it is not a state-value
+critic: its ``observe`` needs ψ. ``V(s)`` is also Q at the policy mean, where ψ = 0.
 """
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 
-from lrsel.checks import as_int, as_scalar, as_vector
-from lrsel.critics.base import TraceDecay
-from lrsel.critics.lstd import LstdCritic, Mode
+from lrsel.checks import as_int, as_scalar, as_unit, as_vector
+from lrsel.critics.base import LinearValue, TraceDecay, trace_factor
+from lrsel.critics.lstd import LstdSystem
 from lrsel.features.base import Features
 
 __all__ = ["LstdQCritic"]
 
 
-class LstdQCritic(LstdCritic):
+class LstdQCritic(LinearValue):
     """LSTD-Q(λ): state values θᵀφ_c(s) plus advantage weights w (the natural gradient).
 
     Parameters
@@ -39,14 +43,22 @@ class LstdQCritic(LstdCritic):
         Critic features φ_c over the state.
     n_policy_params:
         n_w, the length of ψ = ∂ ln π / ∂ϑ (the number of actor parameters).
-    gamma, q, b0, mode, trace_decay, block_trials, cond_warn, buffer_rows:
-        As in :class:`lrsel.critics.LstdCritic` (``b0`` has length ``n_c + n_w`` if a
-        vector); defaults ``gamma=0.97``, ``q=1e-3``.
+    gamma:
+        Discount γ, default 0.97.
     lam:
         Trace decay λ, default 0.6 (section 4-2-3).
+    q:
+        ``A₀ = q I``, default 1e-3 (section 4-2-2).
+    b0:
+        ``b₀``, scalar or ``(n_c + n_w,)``, default 0.
+    mode:
+        ``"per_step"`` (θ and w after every step, by Sherman–Morrison; what the angle test of
+        Algorithm 4.1 needs) or ``"batched"`` (solved every ``block_trials`` trials).
+    trace_decay, block_trials, cond_warn, buffer_rows:
+        As in :class:`lrsel.critics.LstdCritic`.
 
-    ``observe`` and ``update`` need the keyword ``psi`` (shape ``(n_w,)``) and return the
-    TD error of the Q estimate, ``r + γ V(s') - V(s) - ψᵀw``, before the update.
+    ``observe(s, r, s', terminal, psi)`` returns the TD error of the Q estimate,
+    ``r + γ V(s') - V(s) - ψᵀw``, before the update.
     """
 
     def __init__(
@@ -57,20 +69,28 @@ class LstdQCritic(LstdCritic):
         lam: float = 0.6,
         q: float = 1e-3,
         b0: np.ndarray | float = 0.0,
-        mode: Mode = "per_step",
+        mode: Literal["per_step", "batched"] = "per_step",
         trace_decay: TraceDecay = "lambda",
         block_trials: int = 1,
         cond_warn: float | None = 1e8,
         buffer_rows: int = 256,
     ) -> None:
+        super().__init__(features)
+        if mode not in ("per_step", "batched"):
+            raise ValueError(f"mode: expected 'per_step' or 'batched', got {mode!r}")
         self.n_w = as_int(n_policy_params, "n_policy_params", minimum=1)
-        super().__init__(
-            features, gamma, lam, q, b0, mode, trace_decay, block_trials, cond_warn, buffer_rows
-        )
-        self._phi_hat = np.zeros(self.n_features + self.n_w)
-
-    def _extra_unknowns(self) -> int:
-        return self.n_w
+        self.gamma = as_unit(gamma, "gamma")
+        self.lam = as_unit(lam, "lam")
+        self.trace_decay: TraceDecay = trace_decay
+        self._decay = trace_factor(self.gamma, self.lam, trace_decay)
+        self.mode = mode
+        self.block_trials = as_int(block_trials, "block_trials", minimum=1)
+        n = self.n_features + self.n_w
+        self.system = LstdSystem(n, q, b0, mode == "per_step", buffer_rows, cond_warn)
+        self.trace = np.zeros(n)
+        self._hat = np.zeros(n)
+        self._u = np.empty(n)
+        self.trials = 0
 
     @property
     def theta(self) -> np.ndarray:
@@ -82,11 +102,15 @@ class LstdQCritic(LstdCritic):
         """Advantage weights w ``(n_w,)``: the natural gradient estimate (eq 2-55)."""
         return self.system.theta[self.n_features :]
 
+    @property
+    def cond(self) -> float:
+        return self.system.cond
+
     def advantage(self, psi: np.ndarray) -> float:
         """ψᵀw for compatible features ψ ``(n_w,)``."""
         return float(as_vector(psi, self.n_w, "psi") @ self.w)
 
-    def observe(  # type: ignore[override]
+    def observe(
         self,
         s: np.ndarray,
         r: float,
@@ -95,37 +119,45 @@ class LstdQCritic(LstdCritic):
         *,
         psi: np.ndarray,
     ) -> float:
-        phi, phi_next = self._transition_features(s, s_next)
-        return self.update(phi, r, phi_next, terminal, psi=psi)
-
-    def update(  # type: ignore[override]
-        self,
-        phi: np.ndarray,
-        r: float,
-        phi_next: np.ndarray,
-        terminal: bool = False,
-        *,
-        psi: np.ndarray,
-    ) -> float:
-        n = self.n_features
-        phi = as_vector(phi, n, "phi")
-        phi_next = as_vector(phi_next, n, "phi_next")
+        """Learn from (s, a, r, s') given ψ(s, a); returns δ before the update."""
         psi = as_vector(psi, self.n_w, "psi")
-        return self._update_q(phi, as_scalar(r, "r"), phi_next, bool(terminal), psi)
-
-    def _update(self, phi: np.ndarray, r: float, phi_next: np.ndarray, terminal: bool) -> float:
-        raise TypeError("LstdQCritic needs the compatible features: pass psi=...")
-
-    def _update_q(
-        self, phi: np.ndarray, r: float, phi_next: np.ndarray, terminal: bool, psi: np.ndarray
-    ) -> float:
+        phi, phi_next = self._transition_features(s, s_next, bool(terminal))
         nc = self.n_features
-        hat, e, u = self._phi_hat, self.trace, self._u
+        hat, e, u = self._hat, self.trace, self._u
         hat[:nc] = phi
         hat[nc:] = psi
         e *= self._decay
         e += hat
         u[:] = hat
-        if not terminal:
+        if phi_next is not None:
             u[:nc] -= self.gamma * phi_next
-        return self.system.record(e, u, r)
+        return self.system.record(e, u, as_scalar(r, "r"))
+
+    def end_trial(self) -> None:
+        """Reset the trace; per-step: refresh [θ; w] = B b (removing rounding drift) and
+        ``cond``; batched: solve at the end of every block of trials."""
+        self.trace[:] = 0.0
+        self.trials += 1
+        sysm = self.system
+        if self.mode == "per_step":
+            sysm.flush()
+            sysm.theta = sysm.B @ sysm.b
+            sysm.condition_number()
+        elif self.trials % self.block_trials == 0:
+            self.solve()
+
+    def solve(self) -> None:
+        """[θ; w] = A⁻¹b now (LU) and refresh ``cond``."""
+        self.system.solve()
+        self.system.condition_number()
+
+    def forget(self, eta: float, restore_prior: bool = True) -> None:
+        """Discount A, b and the trace by η after an actor update (Algorithms 2.1, 4.1;
+        eqs 2-64 / 4-10), see :meth:`lrsel.critics.LstdSystem.forget`."""
+        self.system.forget(eta, restore_prior)
+        self.trace *= eta
+
+    def reset(self) -> None:
+        self.system.reset()
+        self.trace[:] = 0.0
+        self.trials = 0

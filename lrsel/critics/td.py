@@ -41,6 +41,8 @@ class TdCritic(LinearCritic):
         ``"lambda"`` (thesis, default) or ``"gamma_lambda"``.
     theta0:
         Initial θ, scalar or ``(n,)``, default 0.
+    cache_jacobian:
+        Also keep ∂φ/∂s' of the last observed s' (for agents that need ∂V/∂s there).
     """
 
     def __init__(
@@ -52,8 +54,9 @@ class TdCritic(LinearCritic):
         traces: Literal["accumulating", "replacing"] = "accumulating",
         trace_decay: TraceDecay = "lambda",
         theta0: np.ndarray | float = 0.0,
+        cache_jacobian: bool = False,
     ) -> None:
-        super().__init__(features, gamma, lam, trace_decay)
+        super().__init__(features, gamma, lam, trace_decay, cache_jacobian)
         self.alpha = as_positive(alpha, "alpha")
         if traces not in ("accumulating", "replacing"):
             raise ValueError(f"traces: expected 'accumulating' or 'replacing', got {traces!r}")

@@ -1,13 +1,27 @@
-"""Domains: one MJCF model each, a ``Physics`` subclass with named accessors and the task state.
+"""Domains: one MJCF model each, a ``Physics`` subclass with named accessors and the task state,
+and everything else lrsel needs to know about the model (``lrsel.domains.base.Domain``): its
+element names, its model-mismatch effects and how its optimal-control references start.
 
 The task logic (rewards, resets, termination, observation) is generic and spec-driven
-(``lrsel.domains.task.SpecTask``); a new domain needs only an MJCF file, a spec and, if its
-state is not simply its joints, a ``Physics`` subclass registered here.
+(``lrsel.domains.task.SpecTask``). A new domain is an MJCF file, a module here defining
+``DOMAIN``, and an entry in ``DOMAINS``.
 """
 
+from lrsel.domains import arm, pendulum
 from lrsel.domains.arm import ArmPhysics
+from lrsel.domains.base import Domain
 from lrsel.domains.pendulum import PendulumPhysics
+from lrsel.errors import unknown
 
-PHYSICS = {"pendulum": PendulumPhysics, "arm": ArmPhysics}
+DOMAINS: dict[str, Domain] = {d.name: d for d in (pendulum.DOMAIN, arm.DOMAIN)}
+PHYSICS = {name: d.physics for name, d in DOMAINS.items()}
 
-__all__ = ["PHYSICS", "ArmPhysics", "PendulumPhysics"]
+
+def domain_of(name: str) -> Domain:
+    """The domain called ``name``; a ``UserError`` listing the known ones otherwise."""
+    if name not in DOMAINS:
+        raise unknown("domain", name, DOMAINS)
+    return DOMAINS[name]
+
+
+__all__ = ["DOMAINS", "PHYSICS", "ArmPhysics", "Domain", "PendulumPhysics", "domain_of"]

@@ -4,8 +4,12 @@ from __future__ import annotations
 
 from functools import cached_property
 
+import mujoco as mjcf
 import numpy as np
 from dm_control import mujoco
+
+from lrsel.domains.base import Domain, ReferenceRecipe
+from lrsel.variants import Effect, flag, non_negative, positive, scale_length, scale_mass
 
 LINK_JOINTS = ("psi1", "psi2")
 MOTOR_JOINTS = ("motor1", "motor2")
@@ -83,3 +87,80 @@ class ArmPhysics(mujoco.Physics):
             self.data.qpos[self._motor_addr[0]] = angles
             self.data.qvel[self._motor_addr[1]] = rates
         self.forward()
+
+
+# -- model effects of the arm ---------------------------------------------------------------
+def _edit_backlash(spec: mjcf.MjSpec, delta: float, domain: Domain) -> None:
+    """Backlash half-width δ in rad (the gap tendons' range is [−δ, δ])."""
+    for i in (1, 2):
+        spec.tendon(f"gap{i}").range = [-delta, delta]
+
+
+def _edit_ideal(spec: mjcf.MjSpec, on: bool, domain: Domain) -> None:
+    """Keep only the rigid two-link core: no rotors, backlash, friction, damping, armature."""
+    if not on:
+        return
+    for i in (1, 2):
+        spec.actuator(f"tau{i}").target = f"psi{i}"
+        spec.delete(spec.tendon(f"gap{i}"))
+        spec.delete(spec.body(f"rotor{i}"))
+    for joint in spec.joints:
+        joint.frictionloss = 0.0
+        joint.damping = [0.0, 0.0, 0.0]
+        joint.armature = 0.0
+    # Without friction constraints RK4 is cheap and 4th-order accurate, which lets the core
+    # be compared with the textbook manipulator equations to 1e-4 rad.
+    spec.option.integrator = mjcf.mjtIntegrator.mjINT_RK4
+
+
+# -- optimal-control reference seeds --------------------------------------------------------
+def _reference_seeds(problem, stride: int = 3, t_max: int = 40, keep: int = 2):
+    """Open-loop seeds for the regulator: full torque towards the centre on joint i for t_i
+    steps, then zero; (t1, t2) searched on a grid by batched rollouts; the ``keep`` best."""
+    s0 = problem.task_states(problem.x0)[0::2]
+    towards = -np.sign(s0) * problem.u_high
+    times = np.arange(stride, t_max + 1, stride)
+    pairs = [(a, b) for a in times for b in times]
+    k = np.arange(problem.horizon)[:, None]
+    seqs = np.array([np.where(k < np.array(p), towards, 0.0) for p in pairs])
+    X = problem.dynamics.rollout_batch(np.repeat(problem.x0[None], len(pairs), axis=0), seqs)
+    R = problem.batch_returns(X, seqs)
+    best = np.argsort(-R)[:keep]
+    return {f"towards_t{pairs[i][0]}_{pairs[i][1]}": (float(R[i]), seqs[i]) for i in best}, {}
+
+
+DOMAIN = Domain(
+    name="arm",
+    physics=ArmPhysics,
+    state_dim=4,
+    action_dim=2,
+    drive_joints=MOTOR_JOINTS,
+    required={
+        "joint": LINK_JOINTS + MOTOR_JOINTS,
+        "actuator": ("tau1", "tau2"),
+        "tendon": ("gap1", "gap2"),
+        "body": ("link1", "link2", "rotor1", "rotor2"),
+        "site": ("tip",),
+    },
+    effects=(
+        Effect(
+            "ideal",
+            "rigid-body core only (no friction, backlash, armature), RK4",
+            flag,
+            _edit_ideal,
+        ),
+        Effect("backlash", "gearbox backlash half-width delta, rad", non_negative, _edit_backlash),
+        Effect("mass1", "link 1 mass scale", positive, scale_mass("link1")),
+        Effect("mass2", "link 2 mass scale", positive, scale_mass("link2")),
+        Effect(
+            "length1",
+            "link 1 length scale (moves the elbow)",
+            positive,
+            scale_length("link1", ("rotor2", "link2")),
+        ),
+        Effect("length2", "link 2 length scale", positive, scale_length("link2", (), ("tip",))),
+    ),  # fmt: skip
+    reference=ReferenceRecipe(
+        seeds=_reference_seeds, ilqr={"max_iter": 40, "tol": 1e-6, "eps": (1e-4, 1e-3)}
+    ),
+)

@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 from dm_control import mujoco
 
+from lrsel.domains.base import Domain, ReferenceRecipe
 from lrsel.rewards import wrap_angle
+from lrsel.variants import Effect, positive, scale_gainprm, scale_length, scale_mass
 
 
 class PendulumPhysics(mujoco.Physics):
@@ -47,3 +49,58 @@ class PendulumPhysics(mujoco.Physics):
             )
         self.data.qpos[0], self.data.qvel[0] = s
         self.forward()
+
+
+# -- what the rest of lrsel asks the domain -----------------------------------------------
+def _reference_seeds(problem) -> tuple[dict, dict]:
+    """Heuristic swing-ups (bang-bang, energy pumping) as iLQR seeds."""
+    from lrsel.domains.pendulum_swings import heuristic_swings
+
+    swings = heuristic_swings(problem)
+    extra = {
+        "heuristics": {name: {"return": R, "params": p} for name, (R, p, _, _) in swings.items()}
+    }
+    return {name: (R, U) for name, (R, _, _, U) in swings.items()}, extra
+
+
+def _value_iteration_check(problem, optimum: float, grid=None) -> dict:
+    """Grid value iteration on the same control step: an independent optimum."""
+    from lrsel.reference.value_iteration import value_iteration
+
+    vi = value_iteration(problem, grid)
+    gap = optimum - vi.greedy_return
+    return {"value_iteration": {**vi.summary(), "gap_to_optimiser": gap,
+                                "relative_gap": gap / abs(optimum)}}  # fmt: skip
+
+
+DOMAIN = Domain(
+    name="pendulum",
+    physics=PendulumPhysics,
+    state_dim=2,
+    action_dim=1,
+    drive_joints=("hinge",),
+    required={"joint": ("hinge",), "actuator": ("motor",), "body": ("pole",)},
+    effects=(
+        Effect(
+            "mass", "pendulum mass scale (inertia scales with it)", positive, scale_mass("pole")
+        ),
+        Effect(
+            "length",
+            "pendulum length scale (COM distance; inertia x s^2)",
+            positive,
+            scale_length("pole"),
+        ),
+        Effect(
+            "motor_K",
+            "DC motor constant K scale (torque and back-EMF)",
+            positive,
+            scale_gainprm("motor", 1),
+        ),
+        Effect("motor_R", "DC motor resistance R scale", positive, scale_gainprm("motor", 0)),
+    ),  # fmt: skip
+    reference=ReferenceRecipe(
+        seeds=_reference_seeds,
+        ilqr={"max_iter": 200, "tol": 1e-8},
+        cross_check=_value_iteration_check,
+    ),
+)

@@ -20,7 +20,7 @@ import numpy as np
 
 from lrsel.checks import as_flags, as_int, as_per_dim, as_states
 
-__all__ = ["Features", "TensorGrid", "SeparableGrid", "box", "product_jacobian"]
+__all__ = ["Features", "TensorGrid", "SeparableGrid", "box", "grid_states", "product_jacobian"]
 
 
 class Features(ABC):
@@ -273,3 +273,14 @@ class SeparableGrid(Features):
             # contract axis j of T with M; moving the new axis back keeps the order
             T = np.moveaxis(np.tensordot(M, T, axes=([1], [j])), 0, j)
         return T
+
+
+def grid_states(axes: Sequence[np.ndarray | float], dim: int) -> tuple[np.ndarray, tuple]:
+    """All states of the tensor grid spanned by ``axes`` (an array or a scalar per state
+    component) as ``(P, dim)`` rows in C order, and the grid's shape ``(P_0, …)``."""
+    if len(axes) != dim:
+        raise ValueError(f"axes: expected {dim} coordinate arrays, got {len(axes)}")
+    cols = [np.atleast_1d(np.asarray(a, dtype=np.float64)) for a in axes]
+    shape = tuple(len(c) for c in cols)
+    mesh = np.meshgrid(*cols, indexing="ij")
+    return np.stack([m.ravel() for m in mesh], axis=1), shape

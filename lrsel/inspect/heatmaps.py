@@ -15,7 +15,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from lrsel.features.base import SeparableGrid
 from lrsel.rewards import wrap_angle
 from lrsel.spec import TaskSpec
 
@@ -64,11 +63,11 @@ class MapPlane:
         return replace(self, width=int(width), height=int(height))
 
 
-def _bounds(spec: TaskSpec, params: dict, j: int) -> tuple[float, float]:
-    """The map range of state component j: the agent's RBF grid if it has one, else ±π for
-    an angle that wraps, the observation limit, or the termination range (state units)."""
-    if "rbf_low" in params and "rbf_high" in params:
-        return float(params["rbf_low"][j]), float(params["rbf_high"][j])
+def _bounds(spec: TaskSpec, domain, j: int) -> tuple[float, float]:
+    """The map range of state component j: the agent's ``state_domain()`` if it has one,
+    else ±π for an angle that wraps, the observation limit, or the termination range."""
+    if domain is not None:
+        return float(domain[0][j]), float(domain[1][j])
     if spec.periodic[j]:
         return -math.pi, math.pi
     if math.isfinite(spec.observation_limit[j]):
@@ -79,17 +78,17 @@ def _bounds(spec: TaskSpec, params: dict, j: int) -> tuple[float, float]:
     return -1.0, 1.0
 
 
-def map_plane(spec: TaskSpec, params: dict | None = None, width: int = 64, height: int = 48):
+def map_plane(spec: TaskSpec, domain=None, width: int = 64, height: int = 48):
     """The task's map plane: both components of a 2-D state, else the first two that are not
     rates (unit not ending in "/s"), the others held at 0 — for the arm (ψ1, ψ2) at zero
-    velocity. ``params`` are the agent's resolved parameters (for its RBF grid's range)."""
+    velocity. ``domain`` is the agent's ``state_domain()`` (low, high), or None."""
     n = spec.state_dim
     if n == 2:
         dims = (0, 1)
     else:
         positions = [j for j in range(n) if not spec.state_units[j].endswith("/s")]
         dims = tuple((positions + [j for j in range(n) if j not in positions])[:2])
-    lo, hi = zip(*(_bounds(spec, params or {}, j) for j in dims), strict=True)
+    lo, hi = zip(*(_bounds(spec, domain, j) for j in dims), strict=True)
     names = tuple(spec.state_names[j] for j in dims)
     held = [spec.state_names[j] for j in range(n) if j not in dims]
     label = f"({names[0]}, {names[1]})"
@@ -101,33 +100,33 @@ def map_plane(spec: TaskSpec, params: dict | None = None, width: int = 64, heigh
     )  # fmt: skip
 
 
-def value_map(critic, plane: MapPlane) -> np.ndarray:
-    """V on the plane's pixel centres, ``(H, W)``. A linear critic on a separable grid (the
-    RBF critics) uses the grid's fast path; any other critic its batched ``value``."""
-    features = getattr(critic, "features", None)
-    if isinstance(features, SeparableGrid) and hasattr(critic, "theta"):
-        x, y = plane.axes()
-        a, b = plane.dims
-        axes = [float(v) for v in plane.fixed]
-        axes[a], axes[b] = x, y
-        T = features.grid_evaluate(critic.theta, axes)
-        T = T[tuple(slice(None) if j in plane.dims else 0 for j in range(len(axes)))]
-        return T.T if a < b else T  # (W, H) in dimension order → (H, W)
-    return np.asarray(critic.value(plane.states()), dtype=float).reshape(plane.height, plane.width)
+def _plane_axes(plane: MapPlane) -> list:
+    x, y = plane.axes()
+    axes: list = [float(v) for v in plane.fixed]
+    axes[plane.dims[0]], axes[plane.dims[1]] = x, y
+    return axes
 
 
-def policy_map(agent, plane: MapPlane) -> np.ndarray:
-    """The agent's greedy action (before exploration) on the pixel centres, ``(H, W, m)``.
+def _on_plane(grid: np.ndarray, plane: MapPlane) -> np.ndarray:
+    """A map over the full state grid of ``_plane_axes`` → ``(H, W, …)`` image rows."""
+    a, b = plane.dims
+    index = tuple(slice(None) if j in plane.dims else 0 for j in range(len(plane.fixed)))
+    T = grid[index]  # (P_low, P_high, …) in dimension order
+    return np.swapaxes(T, 0, 1) if a < b else T
 
-    ``greedy_action`` caches the last fit and features on the agent; they are restored
-    afterwards, so drawing the map leaves the learning run bit-for-bit unchanged.
-    """
-    saved = dict(agent.__dict__)
-    try:
-        A = np.array([agent.greedy_action(s) for s in plane.states()], dtype=float)
-    finally:
-        agent.__dict__.update(saved)
-    return A.reshape(plane.height, plane.width, -1)
+
+def value_map(agent, plane: MapPlane) -> np.ndarray | None:
+    """The agent's V on the plane's pixel centres, ``(H, W)``; None if it has no V."""
+    V = agent.value_map(_plane_axes(plane))
+    return None if V is None else _on_plane(np.asarray(V, dtype=float), plane)
+
+
+def policy_map(agent, plane: MapPlane) -> np.ndarray | None:
+    """The agent's greedy action (before exploration) on the pixel centres, ``(H, W, m)``;
+    None if it has none. ``policy_map`` has no side effects, so drawing it leaves the
+    learning run bit for bit unchanged."""
+    A = agent.policy_map(_plane_axes(plane))
+    return None if A is None else _on_plane(np.asarray(A, dtype=float), plane)
 
 
 def trajectory_strips(plane: MapPlane, states: np.ndarray, periodic: np.ndarray) -> list:

@@ -20,7 +20,6 @@ import numpy as np
 import rerun as rr
 
 from lrsel.experiment import RunObserver, TrialRecord, run_config_record
-from lrsel.features.base import SeparableGrid
 from lrsel.inspect.bodies import BodyPoses, Shape, body_shapes
 from lrsel.inspect.heatmaps import map_plane, policy_map, trajectory_strips, value_map
 from lrsel.inspect.layout import blueprint
@@ -121,14 +120,16 @@ class RerunRecorder(RunObserver):
         self.trials = config.trials
         self.period_ns = np.timedelta64(round(float(env.control_timestep()) * 1e9), "ns")
         self._t0 = self._sent_at = time.perf_counter()
-        critic = getattr(agent, "critic", None)
-        grid = self._grid_critic = isinstance(getattr(critic, "features", None), SeparableGrid)
+        domain = agent.state_domain()
+        probe = map_plane(spec, domain, 2, 2)
+        has_value = value_map(agent, probe) is not None
+        grid = self._grid_critic = has_value and agent.fast_value_map
         px = GRID_VALUE_PX if grid else QUERY_VALUE_PX
-        self.value_plane = map_plane(spec, config.params, *px) if critic is not None else None
+        self.value_plane = map_plane(spec, domain, *px) if has_value else None
         self.policy_plane = (
-            map_plane(spec, config.params, *POLICY_PX) if hasattr(agent, "greedy_action") else None
+            map_plane(spec, domain, *POLICY_PX) if policy_map(agent, probe) is not None else None
         )
-        label = map_plane(spec, config.params).label
+        label = probe.label
         stamp = time.strftime("%Y%m%d-%H%M%S")
         rid = (
             self.recording_id or f"{config.task}/{config.agent}/seed{config.seed}/rep{rep}/{stamp}"
@@ -277,7 +278,7 @@ class RerunRecorder(RunObserver):
                     full = draw is value_map and self._grid_critic
                     probe = plane if full else plane.resized(2, 2)
                     t0 = time.perf_counter()
-                    draw(agent.critic if draw is value_map else agent, probe)
+                    draw(agent, probe)
                     scale = 1.0 if full else plane.width * plane.height / 4
                     self._probe += (time.perf_counter() - t0) * scale
         return self._probe
@@ -287,17 +288,15 @@ class RerunRecorder(RunObserver):
         rows = []
         if self.value_plane is not None:
             plane = self.value_plane
-            V = value_map(agent.critic, plane).astype(np.float32)
+            V = value_map(agent, plane).astype(np.float32)
             lo, hi = _range(V)
             rec.log(
                 "/maps/value/image",
                 rr.DepthImage(V, colormap=VALUE_COLORMAP, depth_range=(lo, hi)),
             )
             rows.append(("V", "/maps/value/image", VALUE_COLORMAP, plane, lo, hi, V))
-            model = getattr(agent, "model", None)
-            memory = getattr(getattr(model, "llr", None), "memory", None)
-            if memory is not None and memory.size:
-                X = memory.X[: memory.size, : spec.state_dim]
+            X = agent.stored_samples().get("process model")
+            if X is not None and len(X):
                 samples = rr.Points2D(plane.to_pixels(X), radii=0.2, colors=[200, 200, 200])
                 rec.log("/maps/value/model_samples", samples)
         if self.policy_plane is not None:

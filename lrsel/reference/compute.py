@@ -16,13 +16,14 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from lrsel.reference import baselines, store
+import lrsel.reference.baselines as baselines
+import lrsel.reference.store as store
+from lrsel.domains import domain_of
 from lrsel.reference.dynamics import ControlStep
-from lrsel.reference.heuristics import heuristic_swings
 from lrsel.reference.ilqr import ilqr
 from lrsel.reference.policy import FeedbackPolicy, physics_state, run_trial
 from lrsel.reference.problem import TrialProblem
-from lrsel.reference.value_iteration import PendulumGrid, value_iteration
+from lrsel.reference.value_iteration import PendulumGrid
 
 METHOD_VERSION = 2  # bump when the method changes; cached records of other versions are stale
 OBJECTIVES = {"undiscounted": "return", "discounted": "discounted_return"}
@@ -37,7 +38,10 @@ def fingerprint(task: str, variant: str) -> str:
     resolved = resolve_variant(spec, variant)
     mj = mujoco.MjSpec.from_file(str(spec.model))
     resolved.edit(mj)
-    task_dict = {k: v for k, v in spec.to_dict().items() if k != "variants"}  # only this one counts
+    # only this variant counts, and the agents' tuned defaults never do
+    task_dict = {
+        k: v for k, v in spec.to_dict().items() if k not in ("variants", "agent_defaults", "path")
+    }
     text = mj.to_xml() + json.dumps(task_dict, sort_keys=True, default=str)
     text += f"|{variant}|{resolved.env_options}|{METHOD_VERSION}"
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -86,21 +90,6 @@ def _task_index(env) -> np.ndarray:
     return np.array([i for _, i in sorted(index)])
 
 
-def arm_seeds(problem: TrialProblem, stride: int = 3, t_max: int = 40, keep: int = 2):
-    """Open-loop seeds for a regulator: full torque towards the centre on joint i for t_i
-    steps, then zero; (t1, t2) searched on a grid by batched rollouts; the ``keep`` best."""
-    s0 = problem.task_states(problem.x0)[0::2]
-    towards = -np.sign(s0) * problem.u_high
-    times = np.arange(stride, t_max + 1, stride)
-    pairs = [(a, b) for a in times for b in times]
-    k = np.arange(problem.horizon)[:, None]
-    seqs = np.array([np.where(k < np.array(p), towards, 0.0) for p in pairs])
-    X = problem.dynamics.rollout_batch(np.repeat(problem.x0[None], len(pairs), axis=0), seqs)
-    R = problem.batch_returns(X, seqs)
-    best = np.argsort(-R)[:keep]
-    return {f"towards_t{pairs[i][0]}_{pairs[i][1]}": (float(R[i]), seqs[i]) for i in best}
-
-
 def optimise_start(problem: TrialProblem, seeds: dict, **ilqr_options) -> tuple:
     """iLQR from every seed (name → (seed return, U0)); returns the best result and a
     summary per seed."""
@@ -133,7 +122,7 @@ def compute_reference(task: str, variant: str = "nominal", vi_grid: PendulumGrid
 
     env = lrsel.load(task, variant)
     spec = env.task.spec
-    domain = spec.domain
+    recipe = domain_of(spec.domain).reference
     t_start = time.perf_counter()
     record: dict = {
         "task": task,
@@ -163,18 +152,9 @@ def compute_reference(task: str, variant: str = "nominal", vi_grid: PendulumGrid
                 policy = policies[mirror].mirrored()
                 convergence.append({"mirror_of_start": mirror})
             else:
-                if domain == "pendulum":
-                    swings = heuristic_swings(problem)
-                    extra["heuristics"] = {
-                        name: {"return": R, "params": p} for name, (R, p, _, _) in swings.items()
-                    }
-                    seeds = {name: (R, U) for name, (R, _, _, U) in swings.items()}
-                    best, runs = optimise_start(problem, seeds, max_iter=200, tol=1e-8)
-                else:
-                    seeds = arm_seeds(problem)
-                    best, runs = optimise_start(
-                        problem, seeds, max_iter=40, tol=1e-6, eps=(1e-4, 1e-3)
-                    )
+                seeds, seed_record = recipe.seeds(problem)
+                extra.update(seed_record)
+                best, runs = optimise_start(problem, seeds, **recipe.ilqr)
                 convergence.append({"seeds": runs, "best_cost": best.cost})
                 policy = FeedbackPolicy(
                     best.X,
@@ -188,14 +168,10 @@ def compute_reference(task: str, variant: str = "nominal", vi_grid: PendulumGrid
             trial = run_trial(env, policy, i, gamma)
             trial["optimiser_return"] = problem.trial_return(policy.X, policy.U)
             per_start.append(trial)
-        if domain == "pendulum":
-            vi = value_iteration(problems[0], vi_grid)
-            key = OBJECTIVES[objective]
-            extra["value_iteration"] = {
-                **vi.summary(),
-                "gap_to_optimiser": per_start[0][key] - vi.greedy_return,
-                "relative_gap": (per_start[0][key] - vi.greedy_return) / abs(per_start[0][key]),
-            }
+        if recipe.cross_check is not None:
+            extra.update(
+                recipe.cross_check(problems[0], per_start[0][OBJECTIVES[objective]], vi_grid)
+            )
         record["objectives"][objective] = {
             "gamma": gamma,
             "per_start": per_start,

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from lrsel.llr import LlrFit, LocalLinearModel, Replacement
-from lrsel.rewards import wrap_angle
+from lrsel.rewards import angle_periods, wrap_angle
 
 
 class ProcessModel:
@@ -34,7 +34,7 @@ class ProcessModel:
     ) -> None:
         self.n, self.m = state_dim, action_dim
         self.periodic = np.asarray(periodic, dtype=bool)
-        periods = [2 * np.pi if p else None for p in self.periodic] + [None] * action_dim
+        periods = angle_periods(self.periodic) + [None] * action_dim
         self.llr = LocalLinearModel(
             state_dim + action_dim,
             state_dim,
@@ -81,6 +81,11 @@ class ProcessModel:
         fit = self.llr.query(self._x, residuals=self.llr.memory.replacement == "redundancy")
         d_s, d_a, d_b = fit.blocks
         return d_s + self._eye, d_a, d_b, fit
+
+    def stored_states(self) -> np.ndarray:
+        """The states s of the stored samples ``(size, n)`` (a copy)."""
+        mem = self.llr.memory
+        return mem.X[: mem.size, : self.n].copy()
 
     def __len__(self) -> int:
         return len(self.llr)
