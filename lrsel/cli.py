@@ -29,9 +29,7 @@ def _parse_sets(pairs: list[str]) -> dict[str, str]:
 
 def _check_agent(cls, spec, params) -> None:
     """Build the agent once so that bad parameter values fail before anything is written."""
-    import numpy as np
-
-    cls(spec, params, np.random.default_rng(0))
+    cls.build(spec, params, 0)
 
 
 def cmd_list(args: argparse.Namespace) -> int:
@@ -39,12 +37,20 @@ def cmd_list(args: argparse.Namespace) -> int:
     from lrsel.spec import load_spec, task_names
     from lrsel.variants import EFFECTS
 
+    broken = 0
     print("tasks:")
-    for name in task_names():
-        spec = load_spec(name)
+    for name in _listed_tasks(args.paths) if args.paths else task_names():
+        try:
+            spec = load_spec(name)
+        except UserError as exc:  # one broken file spoils only its own entry
+            print(f"lrsel list: error: {exc}", file=sys.stderr)
+            broken += 1
+            continue
         print(f"  {name:<20} {spec.description} [{spec.source}]")
         for vname, v in spec.variants.items():
             print(f"    --variant {vname:<14} {v.description}")
+    if args.paths:
+        return 2 if broken else 0
     print("agents:")
     for family in FAMILIES:
         members = [(n, c) for n, c in AGENTS.items() if c.tags[0] == family]
@@ -58,7 +64,21 @@ def cmd_list(args: argparse.Namespace) -> int:
     print("effects (variant building blocks):")
     for name, e in EFFECTS.items():
         print(f"  {name:<20} {e.description} ({', '.join(e.domains)})")
-    return 0
+    return 2 if broken else 0
+
+
+def _listed_tasks(paths: list[str]) -> list[str]:
+    """Task files named on the command line; a folder stands for its ``*.toml`` files."""
+    out = []
+    for text in paths:
+        path = Path(text)
+        if path.is_dir():
+            out += sorted(str(p) for p in path.glob("*.toml"))
+        elif path.suffix == ".toml" or path.exists():
+            out.append(str(path))
+        else:
+            raise UserError(f"{text}: no such task file or folder")
+    return out
 
 
 def _rerun_options(args: argparse.Namespace, reps: int):
@@ -82,7 +102,8 @@ def _rerun_factory(sink, every: int | None):
     """Check the sink before the run (may start a viewer, or warn and return None)."""
     from functools import partial
 
-    from lrsel.inspect.sinks import make_recorder, prepare_sink
+    from lrsel.inspect import make_recorder
+    from lrsel.inspect.sinks import prepare_sink
 
     sink = prepare_sink(sink)
     return None if sink is None else partial(make_recorder, sink, every)
@@ -109,7 +130,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = (
         Path(args.out)
         if args.out
-        else Path("runs") / f"{args.task}_{args.agent}_{time.strftime('%Y%m%d-%H%M%S')}"
+        else Path("runs") / f"{spec.name}_{args.agent}_{time.strftime('%Y%m%d-%H%M%S')}"
     )
     if out.exists() and any(out.glob("rep-*.csv")):
         raise UserError(f"output folder {out} already holds results; choose another --out")
@@ -171,7 +192,7 @@ def cmd_mismatch(args: argparse.Namespace) -> int:
     out = (
         Path(args.out)
         if args.out
-        else Path("runs") / f"mismatch_{args.task}_{time.strftime('%Y%m%d-%H%M%S')}"
+        else Path("runs") / f"mismatch_{spec.name}_{time.strftime('%Y%m%d-%H%M%S')}"
     )
     if (out / "mismatch.csv").exists():
         raise UserError(f"output folder {out} already holds results; choose another --out")
@@ -213,10 +234,14 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("list", help="list tasks, variants, agents and effects")
+    p.add_argument(
+        "paths", nargs="*", metavar="PATH",
+        help="task files (or folders of them) to check and list instead of the built-in tasks",
+    )  # fmt: skip
     p.set_defaults(func=cmd_list)
 
     p = sub.add_parser("run", help="run an agent on a task, headless, and write per-trial results")
-    p.add_argument("task", help="task name (see 'lrsel list')")
+    p.add_argument("task", help="task name (see 'lrsel list') or path to a task file (.toml)")
     p.add_argument("--agent", required=True, help="agent name (see 'lrsel list')")
     p.add_argument("--trials", type=int, default=10, help="trials per repetition (default 10)")
     p.add_argument("--reps", type=int, default=1, help="independent repetitions (default 1)")

@@ -33,3 +33,12 @@ Entity paths (``<x>`` is a name from the task spec, e.g. ``theta``, ``psi1``, ``
 The maps' plane is the whole state space of the pendulum, (θ, ω), and for the arm the
 (ψ1, ψ2) slice at zero velocity; ``/maps/legend`` and the view titles name it.
 """
+
+
+def make_recorder(sink, every: int | None):
+    """A ``RerunRecorder`` for ``sink``; as a ``functools.partial`` it is the picklable
+    observer factory of ``run_experiment``, and it imports rerun in the recording worker
+    only."""
+    from lrsel.inspect.recording import RerunRecorder
+
+    return RerunRecorder(sink, every)

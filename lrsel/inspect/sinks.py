@@ -24,7 +24,6 @@ __all__ = [
     "DEFAULT_URL",
     "Sink",
     "listening",
-    "make_recorder",
     "parse_sink",
     "prepare_sink",
     "warn",
@@ -147,11 +146,3 @@ def prepare_sink(sink: Sink) -> Sink | None:
         )
         return None
     return sink
-
-
-def make_recorder(sink: Sink, every: int | None):
-    """A ``RerunRecorder`` for ``sink``; as a ``functools.partial`` it is the picklable
-    observer factory of ``run_experiment`` that imports rerun in the recording worker only."""
-    from lrsel.inspect.recording import RerunRecorder
-
-    return RerunRecorder(sink, every)

@@ -11,7 +11,11 @@ DEFAULT_DIR = Path("runs") / "references"
 
 
 def cache_path(task: str, variant: str, cache_dir: Path | None = None) -> Path:
-    return Path(cache_dir or DEFAULT_DIR) / f"{task}__{variant}.json"
+    """The cache file of (task, variant); a task file outside the package (a path) is cached
+    under its file name (its fingerprint tells copies apart)."""
+    name = Path(task).stem if task.endswith(".toml") else task
+    safe = "".join(c if c.isalnum() or c in "-_.=+" else "_" for c in f"{name}__{variant}")
+    return Path(cache_dir or DEFAULT_DIR) / f"{safe}.json"
 
 
 def load(task: str, variant: str, cache_dir: Path | None = None) -> dict | None:
