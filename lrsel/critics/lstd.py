@@ -220,6 +220,17 @@ class LstdSystem:
             )
         return cond
 
+    def end_trial(self, trials: int, block_trials: int) -> None:
+        """After trial number ``trials``: per-step, refresh θ = B b (dropping the recursion's
+        rounding drift in θ) and ``cond``; batched, solve after every ``block_trials``."""
+        if self.recursive:
+            self.flush()
+            self.theta = self.B @ self.b
+            self.condition_number()
+        elif trials % block_trials == 0:
+            self.solve()
+            self.condition_number()
+
     def forget(self, eta: float, restore_prior: bool = True) -> None:
         """Discount old statistics: ``A ← ηA (+ (1-η) A₀)``, ``b ← ηb`` (eqs 2-64, 4-10).
 
@@ -333,13 +344,7 @@ class LstdCritic(LinearCritic):
         """Reset the trace; per-step: refresh θ = B b; batched: solve every block."""
         super().end_trial()
         self.trials += 1
-        sysm = self.system
-        if self.mode == "per_step":
-            sysm.flush()
-            sysm.theta = sysm.B @ sysm.b
-            sysm.condition_number()
-        elif self.trials % self.block_trials == 0:
-            self.solve()
+        self.system.end_trial(self.trials, self.block_trials)
 
     def solve(self) -> None:
         """Solve θ = A⁻¹ b now (LU) and refresh ``cond``."""

@@ -138,13 +138,7 @@ class LstdQCritic(LinearValue):
         ``cond``; batched: solve at the end of every block of trials."""
         self.trace[:] = 0.0
         self.trials += 1
-        sysm = self.system
-        if self.mode == "per_step":
-            sysm.flush()
-            sysm.theta = sysm.B @ sysm.b
-            sysm.condition_number()
-        elif self.trials % self.block_trials == 0:
-            self.solve()
+        self.system.end_trial(self.trials, self.block_trials)
 
     def solve(self) -> None:
         """[θ; w] = A⁻¹b now (LU) and refresh ``cond``."""
