@@ -152,7 +152,7 @@ def bench_lstd_2401(repeats: int) -> None:
             for k in range(steps):
                 critic.observe(S[k], R[k], S2[k])
                 if (k + 1) % trial == 0 or k + 1 == steps:
-                    critic.end_of_trial()
+                    critic.end_trial()
             rates.append(steps / (time.perf_counter() - t0))
         what = f"solve every {block} trials" if mode == "batched" else "Sherman-Morrison"
         print(f"  {mode:<9} ({what}): {max(rates):>7.0f} critic updates/s (goal >= 1000)")

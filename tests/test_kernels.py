@@ -198,7 +198,7 @@ def test_lstd_statistics_match_reference(monkeypatch, loops, mode):
         for k in range(300):  # three 100-step trials, the buffer flushes mid-trial too
             deltas.append(critic.observe(S[k], R[k], S[k + 1], terminal=k == 150))
             if (k + 1) % 100 == 0:
-                critic.end_of_trial()
+                critic.end_trial()
         return np.array(deltas), critic.A, critic.b, critic.theta, critic.cond
 
     got, ref = both_paths(monkeypatch, make, run)
