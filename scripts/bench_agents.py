@@ -148,11 +148,12 @@ def bench_lstd_2401(repeats: int) -> None:
         rates = []
         for _ in range(repeats):
             critic = LstdCritic(grid, mode=mode, block_trials=block, cond_warn=None)
+            end_trial = getattr(critic, "end_trial", None) or critic.end_of_trial  # older API
             t0 = time.perf_counter()
             for k in range(steps):
                 critic.observe(S[k], R[k], S2[k])
                 if (k + 1) % trial == 0 or k + 1 == steps:
-                    critic.end_trial()
+                    end_trial()
             rates.append(steps / (time.perf_counter() - t0))
         what = f"solve every {block} trials" if mode == "batched" else "Sherman-Morrison"
         print(f"  {mode:<9} ({what}): {max(rates):>7.0f} critic updates/s (goal >= 1000)")
