@@ -30,6 +30,10 @@ reported in :attr:`LlrFit.status`:
 
 Fewer stored samples than K: all stored samples are used.
 
+Speed: with numba installed the search's periodic distances, the regression matrices and
+the score update run as fused loops (:mod:`lrsel.kernels`), identical bit for bit to the
+NumPy code; the neighbour selection (``argpartition``) and every product stay NumPy/LAPACK.
+
 Memory replacement (the thesis leaves memory management out of scope, section 6-5-1; its
 LLR was Grondman's ``LocLinReg``). Two documented rules:
 
@@ -132,8 +136,7 @@ class SampleMemory:
         self._Xw = np.zeros((N, n), order="F")  # scaled inputs, column-major for a fast gemv
         self._sqn = np.full(N, np.inf)  # |W x_i|², +inf on empty slots so they are never picked
         self._dist = np.empty(N)
-        self._linear = ~self._periodic
-        self._lin_idx = np.flatnonzero(self._linear)
+        self._lin_idx = np.flatnonzero(~self._periodic)
         self._neg2 = np.where(self._periodic, 0.0, -2.0)
         self._cols = np.flatnonzero(self._periodic)
         self._periodic_cols = self._cols.tolist()

@@ -4,19 +4,20 @@ environment alone (the zero agent) and bare ``mujoco.mj_step``, measured in the 
 Sections (all single-threaded BLAS, as in the runner's workers):
 
 * agents: for every agent of ``lrsel.agents.AGENTS`` (plus VGBP-LSTD with
-  ``action_form=next_state``) on both tasks, steps/s of ``run_repetition`` from the per-trial
-  ``wall_s`` (start-up excluded, as the issue measures), the zero agent on the same task, and
-  bare ``mj_step`` (the task's substeps per control step). ``ratio`` = agent+env / env alone
-  (goal >= 0.5). Rounds are interleaved and the best of ``--repeats`` rounds is kept: on a
-  shared machine the best is the least disturbed.
-* full run: learning wall time of one 200-trial VGBP-LSTD pendulum repetition (goal <= 3 s).
+  ``action_form=next_state``) on both tasks, steps/s of ``run_repetition`` — by the trials'
+  ``wall_s`` (start-up excluded, the issue's measure) and by this process's CPU time over
+  the trials after the first (what one core does, insensitive to other processes queueing
+  for the cores of a shared machine) —, the ratio to the zero agent on the same task (goal
+  >= 0.5), and bare ``mj_step`` per CPU second (the task's substeps per control step).
+  Rounds are interleaved and the best of ``--repeats`` is kept.
+* full run: one 200-trial VGBP-LSTD pendulum repetition, learning time (goal <= 3 s).
 * 2401 RBFs: an LSTD critic on the 7⁴ arm grid of section 7-2-2 fed real arm transitions,
   per-step ``observe`` rate in the batched mode (solve every 4 trials of 200 steps, as VGBP on
   the arm) and the recursive per-step mode; and VGBP-LSTD learning the arm with that grid
   (goals >= 1000 and >= 500 steps/s).
 * threads: one VGBP-LSTD pendulum repetition from the Python API with the default BLAS
   threads, with and without lrsel's single-threaded BLAS guard (``run_repetition`` vs its
-  ``__wrapped__`` original), in fresh processes.
+  ``__wrapped__`` original), in fresh processes, by wall time.
 
     python scripts/bench_agents.py [--trials 40] [--repeats 3] [--sections agents,full,...]
 """
@@ -32,12 +33,9 @@ import argparse  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
-from pathlib import Path  # noqa: E402
+from typing import NamedTuple  # noqa: E402
 
 import numpy as np  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_env import bench_mujoco  # noqa: E402
 
 from lrsel.agents import AGENTS, agent_class  # noqa: E402
 from lrsel.critics import LstdCritic  # noqa: E402
@@ -51,16 +49,49 @@ except ImportError:
     KERNELS = None
 
 TASKS = ("pendulum-swingup", "arm-regulator")
+
+
+class Rate(NamedTuple):
+    """Steps/s by the trials' wall time (the issue's measure) and by this process's CPU time
+    (trials after the first; insensitive to other processes waiting for the cores)."""
+
+    wall: float
+    cpu: float
+    wall_s: float
+
+
 ARM7 = {"rbf_count": "7,7,7,7"}  # the 2401-RBF grid of section 7-2-2 over the arm's bounds
 
 
-def steps_per_second(task: str, agent: str, trials: int, **overrides: str) -> tuple[float, float]:
-    """(control steps per second of learning, learning seconds) of one repetition."""
+def steps_per_second(task: str, agent: str, trials: int, **overrides: str) -> Rate:
+    """Control steps per second of learning in one repetition (start-up excluded)."""
     spec = load_spec(task)
     params = agent_class(agent).resolve_params(spec, overrides)
-    rows = run_repetition(RunConfig(task, agent, params, trials=trials), 0)
+    cpu_at_trial_end: list[float] = []
+    rows = run_repetition(
+        RunConfig(task, agent, params, trials=trials),
+        0,
+        on_trial=lambda: cpu_at_trial_end.append(time.process_time()),
+    )
     wall = sum(r[6] for r in rows)
-    return sum(r[3] for r in rows) / wall, wall
+    cpu = cpu_at_trial_end[-1] - cpu_at_trial_end[0]  # trials 1 .. T-1 (needs T >= 2)
+    return Rate(sum(r[3] for r in rows) / wall, sum(r[3] for r in rows[1:]) / cpu, wall)
+
+
+def mj_step_rate(task: str, steps: int = 2000) -> float:
+    """Control steps per CPU second of bare ``mujoco.mj_step`` (the task's substeps each)."""
+    import mujoco
+
+    import lrsel
+
+    env = lrsel.load(task)
+    env.reset()
+    m, d = env.physics.model.ptr, env.physics.data.ptr
+    substeps = int(round(env.control_timestep() / m.opt.timestep))
+    c0 = time.process_time()
+    for _ in range(steps):
+        mujoco.mj_step(m, d, nstep=substeps)
+    return steps / (time.process_time() - c0)
 
 
 def agent_cases() -> list[tuple[str, str, dict[str, str]]]:
@@ -80,38 +111,38 @@ def label(agent: str, overrides: dict[str, str]) -> str:
 def bench_agents(trials: int, repeats: int) -> None:
     print(f"\n## agents: {trials} trials per case, best of {repeats} interleaved rounds")
     cases = agent_cases()
-    best: dict[tuple, float] = {}
+    best: dict[tuple, Rate] = {}
     physics: dict[str, float] = {}
     for _ in range(repeats):
         for task, agent, over in cases:
             key = (task, agent, tuple(over.items()))
-            best[key] = max(best.get(key, 0.0), steps_per_second(task, agent, trials, **over)[0])
+            r = steps_per_second(task, agent, trials, **over)
+            old = best.get(key, Rate(0.0, 0.0, 0.0))
+            best[key] = Rate(max(old.wall, r.wall), max(old.cpu, r.cpu), r.wall_s)
         for task in TASKS:
-            physics[task] = max(physics.get(task, 0.0), bench_mujoco(task, "nominal", 2000))
+            physics[task] = max(physics.get(task, 0.0), mj_step_rate(task))
     print(
-        f"{'task':<18} {'agent':<30} {'steps/s':>9} {'env alone':>10} {'ratio':>6}"
-        f" {'mj_step':>9} {'vs mj_step':>10}"
+        f"{'task':<18} {'agent':<30} {'wall steps/s':>12} {'ratio':>6}"
+        f" {'CPU steps/s':>12} {'ratio':>6} {'mj_step/s':>10} {'ratio':>6}"
     )
     for task, agent, over in cases:
-        sps = best[(task, agent, tuple(over.items()))]
+        r = best[(task, agent, tuple(over.items()))]
         env = best[(task, "zero", ())]
-        phys = physics[task]
         print(
-            f"{task:<18} {label(agent, over):<30} {sps:>9.0f} {env:>10.0f} {sps / env:>6.2f}"
-            f" {phys:>9.0f} {sps / phys:>10.2f}"
+            f"{task:<18} {label(agent, over):<30} {r.wall:>12.0f} {r.wall / env.wall:>6.2f}"
+            f" {r.cpu:>12.0f} {r.cpu / env.cpu:>6.2f} {physics[task]:>10.0f}"
+            f" {r.cpu / physics[task]:>6.2f}"
         )
 
 
 def bench_full_run(trials: int, repeats: int) -> None:
-    walls, cpus = [], []
-    for _ in range(repeats):
-        t0 = time.process_time()
-        walls.append(steps_per_second("pendulum-swingup", "vgbp-lstd", trials)[1])
-        cpus.append(time.process_time() - t0)  # includes env loading, excludes waiting
+    runs = [steps_per_second("pendulum-swingup", "vgbp-lstd", trials) for _ in range(repeats)]
+    steps = 100 * trials
     print(
-        f"\n## full run: one {trials}-trial vgbp-lstd pendulum repetition: {min(walls):.2f} s"
-        f" of learning (best of {repeats}; all: {', '.join(f'{w:.2f}' for w in walls)});"
-        f" CPU time of the whole repetition {min(cpus):.2f} s"
+        f"\n## full run: one {trials}-trial vgbp-lstd pendulum repetition: learning"
+        f" {min(r.wall_s for r in runs):.2f} s wall (best of {repeats}: "
+        f"{', '.join(f'{r.wall_s:.2f}' for r in runs)}), {steps / max(r.cpu for r in runs):.2f} s"
+        " of CPU time (goal <= 3 s)"
     )
 
 
@@ -145,23 +176,28 @@ def bench_lstd_2401(repeats: int) -> None:
     )
     for mode, steps in (("batched", 4 * block * trial), ("per_step", 60)):
         S, R, S2 = arm_transitions(steps)
-        rates = []
+        wall, cpu = [], []
         for _ in range(repeats):
             critic = LstdCritic(grid, mode=mode, block_trials=block, cond_warn=None)
             end_trial = getattr(critic, "end_trial", None) or critic.end_of_trial  # older API
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             for k in range(steps):
                 critic.observe(S[k], R[k], S2[k])
                 if (k + 1) % trial == 0 or k + 1 == steps:
                     end_trial()
-            rates.append(steps / (time.perf_counter() - t0))
+            wall.append(steps / (time.perf_counter() - t0))
+            cpu.append(steps / (time.process_time() - c0))
         what = f"solve every {block} trials" if mode == "batched" else "Sherman-Morrison"
-        print(f"  {mode:<9} ({what}): {max(rates):>7.0f} critic updates/s (goal >= 1000)")
+        print(
+            f"  {mode:<9} ({what}): {max(wall):>7.0f} critic updates/s wall, {max(cpu):.0f} CPU"
+            " (goal >= 1000)"
+        )
     trials = 12
-    sps = max(
-        steps_per_second("arm-regulator", "vgbp-lstd", trials, **ARM7)[0] for _ in range(repeats)
+    runs = [steps_per_second("arm-regulator", "vgbp-lstd", trials, **ARM7) for _ in range(repeats)]
+    print(
+        f"  vgbp-lstd on the arm with rbf_count=7,7,7,7: {max(r.wall for r in runs):.0f} steps/s"
+        f" wall, {max(r.cpu for r in runs):.0f} CPU (goal >= 500)"
     )
-    print(f"  vgbp-lstd on the arm with rbf_count=7,7,7,7: {sps:.0f} steps/s (goal >= 500)")
 
 
 _API_RUN = """
@@ -218,8 +254,8 @@ def main() -> None:
         f"load average at start {os.getloadavg()[0]:.2f}"
     )
     # warm-up: numba compiles or loads its cache on first use
-    steps_per_second("pendulum-swingup", "vgbp-lstd", 1)
-    steps_per_second("arm-regulator", "vgbp-lstd", 1)
+    steps_per_second("pendulum-swingup", "vgbp-lstd", 2)
+    steps_per_second("arm-regulator", "vgbp-lstd", 2)
     if "agents" in sections:
         bench_agents(args.trials, args.repeats)
     if "full" in sections:

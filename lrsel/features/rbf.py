@@ -16,6 +16,9 @@ keeps it finite (no 0/0) for states far outside the grid.
 
 Jacobian (eq 6-32 / A-64), per dimension j with ``u_{j,k} = (s_j - c_{j,k}) / b_j``:
 ``∂φ_i/∂s_j = -φ_i (u_{j,i_j} - Σ_k φ̂_{j,k} u_{j,k})``, φ̂_j the normalised 1-D profile.
+
+With numba installed the elementwise work of φ and ∂φ/∂s runs as fused loops
+(:mod:`lrsel.kernels`) around the same NumPy ``exp``, sums and ``einsum``: identical bit for bit.
 """
 
 from __future__ import annotations
