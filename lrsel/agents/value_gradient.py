@@ -66,22 +66,21 @@ def next_state_action(
         dv = critic.gradient(X)
         return (-2.0 * Q * reward.wrap(X) + gamma * dv) @ beta_a - 2.0 * P * A
 
-    axes = [np.linspace(lo, hi, grid_points) for lo, hi in zip(low, high, strict=True)]
-    cands = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, m)
+    cands, h, probe = _search_grid(low, high, grid_points)
     if start is not None:
         cands = np.vstack([np.clip(start, low, high), cands])
     q = objective(cands)
     best = int(np.argmax(q))
-    a, f = cands[best], q[best]
-    h = 1e-6 * (high - low)
-    probe = np.vstack([np.zeros(m), np.diag(h)])
+    a, f = cands[best].copy(), q[best]
     for _ in range(newton_steps):
         dq = gradient(a + probe)
         g = dq[0]
         H = (dq[1:] - g) / h[:, None]
         H = 0.5 * (H + H.T)
+        # one action: eigvalsh of a 1×1 matrix is its entry (LAPACK dsyevd returns it as is)
+        concave = H[0, 0] < 0.0 if m == 1 else np.all(np.linalg.eigvalsh(H) < 0)
         try:
-            step = -np.linalg.solve(H, g) if np.all(np.linalg.eigvalsh(H) < 0) else g * 0.0
+            step = -np.linalg.solve(H, g) if concave else g * 0.0
         except np.linalg.LinAlgError:
             break
         a_new = np.clip(a + step, low, high)
@@ -90,3 +89,25 @@ def next_state_action(
             break
         a, f = a_new, f_new
     return a
+
+
+_GRIDS: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _search_grid(
+    low: np.ndarray, high: np.ndarray, grid_points: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The candidate grid of :func:`next_state_action`, its finite-difference steps h and the
+    probe offsets [0; diag(h)], built once per action box (read-only arrays)."""
+    low, high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
+    key = (low.tobytes(), high.tobytes(), grid_points)
+    if key not in _GRIDS:
+        m = len(low)
+        axes = [np.linspace(lo, hi, grid_points) for lo, hi in zip(low, high, strict=True)]
+        cands = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, m)
+        h = 1e-6 * (high - low)
+        probe = np.vstack([np.zeros(m), np.diag(h)])
+        for arr in (cands, h, probe):
+            arr.flags.writeable = False
+        _GRIDS[key] = (cands, h, probe)
+    return _GRIDS[key]
