@@ -77,7 +77,7 @@ def _compile_all() -> None:
 
 # -- LLR (lrsel.llr) ------------------------------------------------------------------------
 @_jit
-def add_sq_dist(dist, sqn, Xw, xw, cols, period_w):  # pragma: no cover - compiled
+def add_sq_dist(dist, sqn, Xw, xw, cols, period_w):
     """``dist += sqn``, then the wrapped squared differences of the periodic columns.
 
     ``dist`` (N,) holds ``-2 (W x_i)·(W x)`` over the linear inputs (a BLAS gemv); ``Xw``
@@ -101,7 +101,7 @@ def add_sq_dist(dist, sqn, Xw, xw, cols, period_w):  # pragma: no cover - compil
 
 
 @_jit
-def llr_design(A, X, idx, x, periodic, periods, scaling):  # pragma: no cover - compiled
+def llr_design(A, X, idx, x, periodic, periods, scaling):
     """Regression matrix ``A = [W (x_i - x), 1]`` of the neighbours ``idx`` (in place).
 
     Periodic inputs are wrapped to ``[-P/2, P/2)`` as ``(z + P/2) % P - P/2``
@@ -120,9 +120,35 @@ def llr_design(A, X, idx, x, periodic, periods, scaling):  # pragma: no cover - 
         A[r, n] = 1.0
 
 
+@_jit
+def llr_system(A, Aw, Yn, Yf, X, Y, idx, x, periodic, periods, scaling):
+    """The least-squares system of an LLR fit: :func:`llr_design` into ``A`` and its copy
+    ``Aw`` (which dgelsy overwrites), and the neighbours' outputs ``Y[idx]`` into ``Yn`` and
+    its copy ``Yf``."""
+    llr_design(A, X, idx, x, periodic, periods, scaling)
+    for r in range(idx.shape[0]):
+        row = idx[r]
+        for j in range(A.shape[1]):
+            Aw[r, j] = A[r, j]
+        for j in range(Y.shape[1]):
+            Yn[r, j] = Y[row, j]
+            Yf[r, j] = Y[row, j]
+
+
+@_jit
+def smooth_scores(score, idx, sq, rho):
+    """Redundancy scores of the neighbours: ``score ← ρ score + (1 - ρ) ‖r‖²`` (in place)."""
+    w = 1.0 - rho
+    for r in range(idx.shape[0]):
+        i = idx[r]
+        a = score[i] * rho
+        b = w * sq[r]
+        score[i] = a + b
+
+
 # -- separable RBF grid (lrsel.features.rbf) -------------------------------------------------
 @_jit
-def rbf_exponents(D, Q, S, cpad, periodic, period, half_inv_var, pad):  # pragma: no cover
+def rbf_exponents(D, Q, S, cpad, periodic, period, half_inv_var, pad):
     """Displacements ``D = s_j - c_jk`` (periodic wrapped) and exponents ``Q = -(D² h + pad)``.
 
     Shapes ``(B, d, cmax)``; ``pad`` is 0 on real centres and +inf on padding slots, so
@@ -147,7 +173,7 @@ def rbf_exponents(D, Q, S, cpad, periodic, period, half_inv_var, pad):  # pragma
 
 
 @_jit
-def rbf_normalise(E, tot, D, inv_var):  # pragma: no cover - compiled
+def rbf_normalise(E, tot, D, inv_var):
     """``E /= tot`` (the normalised 1-D profiles) and ``D *= 1/b`` (u = (s - c) / b)."""
     B, d, cmax = E.shape
     for b in range(B):
@@ -160,7 +186,7 @@ def rbf_normalise(E, tot, D, inv_var):  # pragma: no cover - compiled
 
 
 @_jit
-def rbf_outer(phi, jac, F, U, ubar, index, derivative):  # pragma: no cover - compiled
+def rbf_outer(phi, jac, F, U, ubar, index, derivative):
     """φ_i = Π_j F[j, i_j] (left to right) and ∂φ_i/∂s_j = (ubar_j - U[j, i_j]) φ_i.
 
     ``index`` (n, d) holds the multi-indices of the features; with ``derivative`` False
@@ -181,35 +207,9 @@ def rbf_outer(phi, jac, F, U, ubar, index, derivative):  # pragma: no cover - co
 
 # -- LSTD (lrsel.critics.lstd) --------------------------------------------------------------
 @_jit
-def lstd_record(E_row, U_row, b, e, u, r):  # pragma: no cover - compiled
+def lstd_record(E_row, U_row, b, e, u, r):
     """Buffer the rank-one factors (``E_row = e``, ``U_row = u``) and ``b += r e``."""
     for i in range(e.shape[0]):
         E_row[i] = e[i]
         U_row[i] = u[i]
         b[i] = b[i] + r * e[i]
-
-
-@_jit
-def llr_system(A, Aw, Yn, Yf, X, Y, idx, x, periodic, periods, scaling):  # pragma: no cover
-    """The least-squares system of an LLR fit: :func:`llr_design` into ``A`` and its copy
-    ``Aw`` (which dgelsy overwrites), and the neighbours' outputs ``Y[idx]`` into ``Yn`` and
-    its copy ``Yf``."""
-    llr_design(A, X, idx, x, periodic, periods, scaling)
-    for r in range(idx.shape[0]):
-        row = idx[r]
-        for j in range(A.shape[1]):
-            Aw[r, j] = A[r, j]
-        for j in range(Y.shape[1]):
-            Yn[r, j] = Y[row, j]
-            Yf[r, j] = Y[row, j]
-
-
-@_jit
-def smooth_scores(score, idx, sq, rho):  # pragma: no cover - compiled
-    """Redundancy scores of the neighbours: ``score ← ρ score + (1 - ρ) ‖r‖²`` (in place)."""
-    w = 1.0 - rho
-    for r in range(idx.shape[0]):
-        i = idx[r]
-        a = score[i] * rho
-        b = w * sq[r]
-        score[i] = a + b
