@@ -10,6 +10,7 @@ from dm_control.rl import control
 from lrsel.domains import PHYSICS
 from lrsel.domains.task import SpecTask
 from lrsel.errors import UserError
+from lrsel.seeding import Seed, random_streams
 from lrsel.spec import TaskSpec, load_spec
 from lrsel.variants import ResolvedVariant, resolve_variant
 from lrsel.wrappers import DelayedActions, Sensors
@@ -22,12 +23,14 @@ def compile_model(task: TaskSpec, variant: ResolvedVariant) -> mujoco.MjModel:
     return spec.compile()
 
 
-def load(task: str, variant: str = "nominal", seed=None) -> control.Environment:
+def load(task: str, variant: str = "nominal", seed: Seed = None) -> control.Environment:
     """Build the dm_control environment of ``task`` under ``variant``.
 
-    ``seed`` seeds the task's random state (used by stochastic variants); the nominal tasks
-    are deterministic.
+    ``seed`` (an int, a ``numpy.random.Generator``, a ``RandomState`` or None) seeds the
+    task's random state and the sensor noise and faults of stochastic variants
+    (``lrsel.seeding.random_streams``); the nominal tasks are deterministic.
     """
+    task_random, sensor_rng = random_streams(seed)
     spec = load_spec(task)
     resolved = resolve_variant(spec, variant)
     physics = PHYSICS[spec.domain].from_model(wrapper.MjModel(compile_model(spec, resolved)))
@@ -40,22 +43,22 @@ def load(task: str, variant: str = "nominal", seed=None) -> control.Environment:
         )
     env = control.Environment(
         physics,
-        SpecTask(spec, random=seed),
+        SpecTask(spec, random=task_random),
         time_limit=spec.time_limit,
         control_timestep=period,
         flat_observation=False,
     )
-    return wrap_environment(env, spec, resolved.env_options, seed)
+    return wrap_environment(env, spec, resolved.env_options, sensor_rng)
 
 
-def wrap_environment(env, spec: TaskSpec, options: dict, seed) -> control.Environment:
-    """Apply the timing and sensing effects (``lrsel.wrappers``); nominal is unwrapped."""
+def wrap_environment(
+    env, spec: TaskSpec, options: dict, rng: np.random.Generator
+) -> control.Environment:
+    """Apply the timing and sensing effects (``lrsel.wrappers``; the sensors draw from
+    ``rng``); nominal is unwrapped."""
     if options.get("delay", 0) > 0:
         env = DelayedActions(env, options["delay"])
     sensing = {k: v for k, v in options.items() if k not in ("control_period", "delay")}
     if sensing:
-        rng = np.random.default_rng(
-            np.random.SeedSequence(seed).spawn(1)[0] if seed is not None else None
-        )
         env = Sensors(env, spec, rng, **sensing)
     return env

@@ -40,6 +40,13 @@ class EnvironmentWrapper(dm_env.Environment):
     def close(self) -> None:
         self._env.close()
 
+    # -- reseeding (``lrsel.seeding.reseed``) ---------------------------------------------
+    def reseed(self, rng: np.random.Generator) -> None:
+        """Restart this wrapper's random stream from ``rng`` (a wrapper without randomness
+        has none), then the wrappers inside it."""
+        if isinstance(self._env, EnvironmentWrapper):
+            self._env.reseed(rng)
+
 
 class DelayedActions(EnvironmentWrapper):
     """Action delay of ``delay`` control steps: the action applied during step k is the one
@@ -151,6 +158,11 @@ class Sensors(EnvironmentWrapper):
             return ts._replace(observation=obs, reward=reward)
         self._done = True  # the measured state left the range: the safety stop ends the trial
         return dm_env.TimeStep(dm_env.StepType.LAST, reward, 0.0, obs)
+
+    def reseed(self, rng: np.random.Generator) -> None:
+        """Draw the noise and the faults from ``rng`` from now on."""
+        self.rng = rng
+        super().reseed(rng)
 
     def reset(self) -> dm_env.TimeStep:
         self._fault_left[:] = 0

@@ -32,7 +32,7 @@ def test_ideal_arm_matches_manipulator_equations():
     env = lrsel.load("arm-regulator", "ideal")
     env.reset()
     x = np.array([0.3, 0.0, -0.2, 0.0])
-    env.physics.set_state(x)
+    env.physics.set_task_state(x)
     t = np.arange(60) * 0.05  # 3 s of control steps
     # Zero-mean torques (N m) small enough to keep the frictionless arm off its stops.
     taus = np.stack([6e-4 * np.cos(2 * np.pi * t / 1.3), -1e-4 * np.cos(2 * np.pi * t / 0.9)], 1)
@@ -42,7 +42,7 @@ def test_ideal_arm_matches_manipulator_equations():
         x = solve_ivp(
             manipulator, (0, 0.05), x, args=(tau,), method="DOP853", rtol=1e-12, atol=1e-12
         ).y[:, -1]
-        got = env.physics.state()
+        got = env.physics.task_state()
         err = max(err, abs(got[0] - x[0]), abs(got[2] - x[2]))
         travel = max(travel, abs(x[2] + 0.2))
         assert np.all(np.abs(x[[0, 2]]) < 1.15), "stay clear of the joint stops"
@@ -64,7 +64,7 @@ def test_backlash_dead_zone_on_torque_reversal():
     env = lrsel.load("arm-regulator")
     env.reset()
     p = env.physics
-    p.set_state([0.0, 0.0, 0.0, 0.0])
+    p.set_task_state([0.0, 0.0, 0.0, 0.0])
     # At rest after driving forward: the motor leads the link, the gap closed at −δ.
     # (Stopping a forward drive does not leave it there: the link coasts across the gap.)
     p.named.data.qpos["motor1"] = DELTA
@@ -87,14 +87,14 @@ def test_coulomb_friction_holds_below_and_breaks_away_above():
     env = lrsel.load("arm-regulator")
     env.reset()
     p = env.physics
-    p.set_state([0.2, 0.0, -0.3, 0.0])
-    before = p.state()
+    p.set_task_state([0.2, 0.0, -0.3, 0.0])
+    before = p.task_state()
     settle(p, [0.8 * F_GEARBOX, -0.8 * F_GEARBOX], 2.0)
-    moved = p.state() - before
+    moved = p.task_state() - before
     assert np.all(np.abs(moved[[0, 2]]) < 1e-4), moved
     assert np.all(np.abs(p.motor_angles() - np.array([0.2, -0.3])) < 1e-4)
     settle(p, [1.5 * F_GEARBOX, -1.5 * F_GEARBOX], 1.0)
-    assert p.state()[0] - before[0] > 0.05 and before[2] - p.state()[2] > 0.05
+    assert p.task_state()[0] - before[0] > 0.05 and before[2] - p.task_state()[2] > 0.05
 
 
 def test_ideal_variant_removes_rotors_friction_and_armature():

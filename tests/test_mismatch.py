@@ -69,10 +69,10 @@ def test_physical_effects_change_the_compiled_model_as_stated():
 def test_pendulum_friction_holds_a_small_torque():
     env = lrsel.load(PEND, "friction=0.005")
     env.reset()
-    env.physics.set_state([0.0, 0.0])  # upright: gravity torque 0, the motor pushes 0.5 V
+    env.physics.set_task_state([0.0, 0.0])  # upright: gravity torque 0, the motor pushes 0.5 V
     for _ in range(20):
         env.step([0.5])  # 2.8e-3 N m < 5e-3 N m friction
-    assert abs(env.physics.state()[0]) < 1e-3
+    assert abs(env.physics.task_state()[0]) < 1e-3
 
 
 def test_delay_applies_the_action_chosen_d_steps_earlier():

@@ -20,7 +20,7 @@ def max_error_over_trial(actions: np.ndarray, theta0: float) -> tuple[float, flo
     """Max |θ_mujoco − θ_ode| over the 100 control steps, and the closest approach to upright."""
     env = lrsel.load("pendulum-swingup")
     env.reset()
-    env.physics.set_state([theta0, 0.0])
+    env.physics.set_task_state([theta0, 0.0])
     s = np.array([theta0, 0.0])
     err, closest = 0.0, np.pi
     for u in actions:
@@ -48,7 +48,7 @@ def test_inertia_gravity_and_motor_torque_are_table_4_1():
 
 def test_voltage_is_clamped_to_three_volts_in_the_physics():
     env = lrsel.load("pendulum-swingup")
-    env.physics.set_state([0.0, 0.0])
+    env.physics.set_task_state([0.0, 0.0])
     env.physics.data.ctrl[0] = 10.0
     mujoco.mj_forward(env.physics.model.ptr, env.physics.data.ptr)
     assert env.physics.motor_torque() == pytest.approx(K / R * 3.0)

@@ -5,20 +5,25 @@ from __future__ import annotations
 from functools import cached_property
 
 import numpy as np
-from dm_control import mujoco
+
+from lrsel.domains.base import TaskPhysics
 
 LINK_JOINTS = ("psi1", "psi2")
 MOTOR_JOINTS = ("motor1", "motor2")
 
 
-class ArmPhysics(mujoco.Physics):
+class ArmPhysics(TaskPhysics):
     """Physics of the arm. Task state s = [ψ1, ψ̇1, ψ2, ψ̇2] (rad, rad/s): the link angles
-    (ψ2 relative to link 1) and their rates, as the encoders on the links would read them.
+    (ψ2 relative to link 1) and their rates, as the encoders on the links would read them
+    (``task_state()``, ``set_task_state(s)``; ``get_state()`` and ``set_state(x)`` are
+    dm_control's full physics state, rotors included, see ``TaskPhysics``).
 
-    The servo rotors (``motor1``, ``motor2``) sit behind the backlash gaps; ``set_state``
-    places each rotor at the centre of its gap moving with its link. The ``ideal`` variant
-    has no rotors.
+    The servo rotors (``motor1``, ``motor2``) sit behind the backlash gaps;
+    ``set_task_state`` places each rotor at the centre of its gap moving with its link. The
+    ``ideal`` variant has no rotors.
     """
+
+    state_names = ("psi1", "dpsi1", "psi2", "dpsi2")
 
     @cached_property
     def _link_addr(self) -> tuple[np.ndarray, np.ndarray]:
@@ -59,22 +64,14 @@ class ArmPhysics(mujoco.Physics):
         """Cartesian position of the end of link 2 in m."""
         return self.named.data.site_xpos["tip"].copy()
 
-    def state(self) -> np.ndarray:
+    def task_state(self) -> np.ndarray:
         qpos_addr, qvel_addr = self._link_addr
         s = np.empty(4)
         s[0::2] = self.data.qpos[qpos_addr]
         s[1::2] = self.data.qvel[qvel_addr]
         return s
 
-    def set_state(self, state, sig=None) -> None:
-        """Set s = [ψ1, ψ̇1, ψ2, ψ̇2] (or, with ``sig``, dm_control's full physics state)."""
-        if sig is not None:
-            return super().set_state(state, sig)
-        s = np.asarray(state, dtype=float)
-        if s.shape != (4,) or not np.all(np.isfinite(s)):
-            raise ValueError(
-                f"arm state must be 4 finite numbers [psi1, dpsi1, psi2, dpsi2], got {state!r}"
-            )
+    def _write_task_state(self, s: np.ndarray) -> None:
         angles, rates = s[0::2], s[1::2]
         qpos_addr, qvel_addr = self._link_addr
         self.data.qpos[qpos_addr] = angles
@@ -82,4 +79,3 @@ class ArmPhysics(mujoco.Physics):
         if self._motor_addr is not None:
             self.data.qpos[self._motor_addr[0]] = angles
             self.data.qvel[self._motor_addr[1]] = rates
-        self.forward()

@@ -3,18 +3,18 @@
 from __future__ import annotations
 
 import numpy as np
-from dm_control import mujoco
 
+from lrsel.domains.base import TaskPhysics
 from lrsel.rewards import wrap_angle
 
 
-class PendulumPhysics(mujoco.Physics):
+class PendulumPhysics(TaskPhysics):
     """Physics of the pendulum. Task state s = [θ, ω]: θ in rad wrapped to [−π, π) with 0
-    upright, ω in rad/s.
-
-    ``state()`` and ``set_state(s)`` speak the task state; ``get_state()`` (and
-    ``set_state(x, sig=...)``) keep dm_control's full-physics-state meaning.
+    upright, ω in rad/s (``task_state()``, ``set_task_state(s)``; ``get_state()`` and
+    ``set_state(x)`` are dm_control's full physics state, see ``TaskPhysics``).
     """
+
+    state_names = ("theta", "omega")
 
     def angle(self) -> float:
         """θ in rad, wrapped to [−π, π); 0 is upright."""
@@ -33,17 +33,8 @@ class PendulumPhysics(mujoco.Physics):
         """Motor torque (K/R) u − (K²/R) ω in N m."""
         return float(self.data.actuator_force[0])
 
-    def state(self) -> np.ndarray:
+    def task_state(self) -> np.ndarray:
         return np.array([wrap_angle(self.data.qpos[0]), self.data.qvel[0]])
 
-    def set_state(self, state, sig=None) -> None:
-        """Set s = [θ, ω] (or, with ``sig``, dm_control's full physics state)."""
-        if sig is not None:
-            return super().set_state(state, sig)
-        s = np.asarray(state, dtype=float)
-        if s.shape != (2,) or not np.all(np.isfinite(s)):
-            raise ValueError(
-                f"pendulum state must be 2 finite numbers [theta, omega], got {state!r}"
-            )
+    def _write_task_state(self, s: np.ndarray) -> None:
         self.data.qpos[0], self.data.qvel[0] = s
-        self.forward()

@@ -12,15 +12,28 @@ from lrsel.rewards import QuadraticReward
 from lrsel.spec import TaskSpec
 
 
+def observation_bounds(spec: TaskSpec) -> specs.BoundedArray:
+    """The bounds the observation pipeline guarantees, per state component: [−π, π] where
+    the component is wrapped, ± ``observation_limit`` where it is saturated (both hold for
+    every variant: the sensor wrapper wraps and saturates its readings the same way), else
+    ±inf."""
+    high = np.asarray(spec.observation_limit, dtype=float).copy()
+    high[spec.periodic] = np.minimum(high[spec.periodic], np.pi)
+    return specs.BoundedArray((spec.state_dim,), np.float64, -high, high, name="state")
+
+
 class SpecTask(base.Task):
-    """The task of a ``TaskSpec`` on any domain ``Physics`` with ``state()``/``set_state()``.
+    """The task of a ``TaskSpec`` on any domain ``TaskPhysics`` (``task_state()`` and
+    ``set_task_state()``).
 
     * Reset: trial k starts in ``spec.initial_states[k % len]`` (the arm cycles through its
       four corners, one block of four trials at a time; the pendulum always hangs down).
+      ``trial_index`` is the k of the next reset.
     * Action: must be finite and of the action's shape; it is clipped to [low, high] before
       it reaches the actuators, and the clipped action is what the reward penalises.
     * Observation: ``{"state": s}`` with s the task state (periodic components wrapped)
-      saturated to ± ``spec.observation_limit``.
+      saturated to ± ``spec.observation_limit``. Its spec is a ``BoundedArray``: [−π, π]
+      for a periodic component, ± the limit for a saturated one, ±inf otherwise.
     * Reward: ``QuadraticReward`` of the true next state (not the saturated observation),
       read once per step in ``after_step``.
     * Termination: leaving the spec's termination range ends the trial with discount 0.
@@ -40,13 +53,21 @@ class SpecTask(base.Task):
         self._action_spec = specs.BoundedArray(
             (spec.action_dim,), float, spec.action_low, spec.action_high, name="action"
         )
+        self._observation_spec = collections.OrderedDict(state=observation_bounds(spec))
 
     def action_spec(self, physics) -> specs.BoundedArray:
         return self._action_spec
 
+    def observation_spec(self, physics) -> collections.OrderedDict:
+        return self._observation_spec
+
+    def reseed(self, random: np.random.RandomState) -> None:
+        """Replace the task's random state (dm_control's ``task.random``)."""
+        self._random = random
+
     def initialize_episode(self, physics) -> None:
         starts = self.spec.initial_states
-        physics.set_state(starts[self.trial_index % len(starts)])
+        physics.set_task_state(starts[self.trial_index % len(starts)])
         self.trial_index += 1
         self._action[:] = 0.0
         super().initialize_episode(physics)  # calls after_step, which reads the state
@@ -64,7 +85,7 @@ class SpecTask(base.Task):
         physics.set_control(self._action)
 
     def after_step(self, physics) -> None:
-        self._state = physics.state()
+        self._state = physics.task_state()
         self._terminal = self.reward_function.is_terminal_state(self._state)
         super().after_step(physics)
 
@@ -79,7 +100,7 @@ class SpecTask(base.Task):
         return self._action.copy()
 
     def get_observation(self, physics) -> collections.OrderedDict:
-        s = physics.state()
+        s = physics.task_state()
         if self._saturate:
             np.clip(s, -self._obs_limit, self._obs_limit, out=s)
         return collections.OrderedDict(state=s)

@@ -66,16 +66,16 @@ class MapPlane:
 
 def _bounds(spec: TaskSpec, params: dict, j: int) -> tuple[float, float]:
     """The map range of state component j: the agent's RBF grid if it has one, else ±π for
-    an angle that wraps, the observation limit, or the termination range (state units)."""
+    an angle that wraps, the termination range, or the observation limit (state units)."""
     if "rbf_low" in params and "rbf_high" in params:
         return float(params["rbf_low"][j]), float(params["rbf_high"][j])
     if spec.periodic[j]:
         return -math.pi, math.pi
-    if math.isfinite(spec.observation_limit[j]):
-        return -float(spec.observation_limit[j]), float(spec.observation_limit[j])
     t = spec.termination
     if t is not None and j in t.state_index:
         return float(t.low), float(t.high)
+    if math.isfinite(spec.observation_limit[j]):
+        return -float(spec.observation_limit[j]), float(spec.observation_limit[j])
     return -1.0, 1.0
 
 

@@ -54,7 +54,7 @@ def task_problems(env, gamma: float) -> list[TrialProblem]:
     f = ControlStep(m, n_sub, task_index, periodic_x)
     problems = []
     for s0 in spec.initial_states:
-        env.physics.set_state(s0)
+        env.physics.set_task_state(s0)
         problems.append(
             TrialProblem(
                 f,
@@ -70,7 +70,7 @@ def task_problems(env, gamma: float) -> list[TrialProblem]:
 
 
 def _task_index(env) -> np.ndarray:
-    """Indices of the task state within [qpos, qvel], found by probing ``physics.state()``."""
+    """Indices of the task state within [qpos, qvel], found by probing ``physics.task_state()``."""
     m = env.physics.model.ptr
     nx = m.nq + m.nv
     d = env.physics.data
@@ -80,7 +80,7 @@ def _task_index(env) -> np.ndarray:
         x = np.zeros(nx)
         x[i] = 0.125
         d.qpos[:], d.qvel[:] = x[: m.nq], x[m.nq :]
-        hits = np.flatnonzero(env.physics.state() == 0.125)
+        hits = np.flatnonzero(env.physics.task_state() == 0.125)
         index.extend((int(h), i) for h in hits)
     d.qpos[:], d.qvel[:] = saved[: m.nq], saved[m.nq :]
     return np.array([i for _, i in sorted(index)])

@@ -83,5 +83,5 @@ def run_trial(env, controller, start: int, gamma: float) -> dict:
         "discounted_return": disc,
         "steps": k,
         "terminated": bool(ts.discount == 0.0),
-        "final_state": env.physics.state().tolist(),
+        "final_state": env.physics.task_state().tolist(),
     }
