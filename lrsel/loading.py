@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from xml.etree import ElementTree
+
 import mujoco
 import numpy as np
 from dm_control.mujoco import wrapper
@@ -16,11 +18,36 @@ from lrsel.variants import ResolvedVariant, resolve_variant
 from lrsel.wrappers import DelayedActions, Sensors
 
 
-def compile_model(task: TaskSpec, variant: ResolvedVariant) -> mujoco.MjModel:
-    """The task's MJCF compiled through ``mujoco.MjSpec`` with the variant's model edits."""
+def model_spec(task: TaskSpec, variant: ResolvedVariant) -> mujoco.MjSpec:
+    """The task's MJCF as a ``mujoco.MjSpec`` with the variant's model edits."""
     spec = mujoco.MjSpec.from_file(str(task.model))
     variant.edit(spec)
-    return spec.compile()
+    return spec
+
+
+def compile_model(task: TaskSpec, variant: ResolvedVariant) -> mujoco.MjModel:
+    """The task's MJCF compiled through ``mujoco.MjSpec`` with the variant's model edits."""
+    return model_spec(task, variant).compile()
+
+
+def discard_visuals(spec: mujoco.MjSpec) -> mujoco.MjSpec:
+    """Remove, in place, what only rendering reads: MuJoCo's ``discard_visual`` (materials,
+    textures, geoms that collide with nothing), then cameras and lights. The compiled
+    result steps exactly as the full model (tests/test_models_visual.py)."""
+    spec.discard_visual()
+    for element in [*spec.cameras, *spec.lights]:
+        spec.delete(element)
+    return spec
+
+
+def physics_xml(spec: mujoco.MjSpec) -> str:
+    """The MJCF of ``spec`` without its visual elements (``discard_visuals``) and without
+    the ``<visual>`` rendering settings: what the dynamics depend on, for fingerprints.
+    Works on a copy; ``spec`` is left as it is."""
+    root = ElementTree.fromstring(discard_visuals(spec.copy()).to_xml())
+    for element in root.findall("visual"):
+        root.remove(element)
+    return ElementTree.tostring(root, encoding="unicode")
 
 
 def load(task: str, variant: str = "nominal", seed: Seed = None) -> control.Environment:

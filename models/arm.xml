@@ -58,9 +58,42 @@
     </default>
   </default>
 
+  <!-- Visual only: cameras, lights, materials, and geoms that collide with nothing and have
+       no mass (the default class above; the world body's geoms are static anyway). Compiled
+       with them discarded (MjSpec.discard_visual) the model steps bit for bit the same
+       (tests/test_models_visual.py). -->
+  <visual>
+    <global offwidth="1280" offheight="960"/>
+    <headlight ambient="0.3 0.3 0.3" diffuse="0.3 0.3 0.3" specular="0 0 0"/>
+    <quality shadowsize="1024"/>
+  </visual>
+
+  <asset>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.72 0.74 0.78" rgb2="0.62 0.64 0.69"
+             mark="edge" markrgb="0.55 0.57 0.62" width="512" height="512"/>
+    <material name="floor" texture="grid" texrepeat="20 20" specular="0"/>
+    <material name="housing" rgba="0.22 0.23 0.26 1" specular="0.5" shininess="0.5"/>
+    <material name="link1" rgba="0.2 0.4 0.8 1" specular="0.5" shininess="0.6"/>
+    <material name="link2" rgba="0.85 0.45 0.15 1" specular="0.5" shininess="0.6"/>
+    <material name="goal" rgba="0.15 0.6 0.3 0.5"/>
+    <material name="stop" rgba="0.75 0.2 0.2 0.45"/>
+  </asset>
+
   <worldbody>
-    <light pos="0 0 1" dir="0 0 -1"/>
-    <geom name="base" type="cylinder" size="0.02 0.01" pos="0 0 -0.02" rgba="0.3 0.3 0.3 1"/>
+    <!-- "top": looking down the hinge axes (−z), x to the right, y up. -->
+    <camera name="top" pos="0.075 0 0.5" xyaxes="1 0 0 0 1 0" fovy="45"/>
+    <light name="key" pos="0.1 -0.15 0.6" dir="0 0.25 -1" diffuse="0.5 0.5 0.5"
+           castshadow="true"/>
+    <geom name="floor" type="plane" size="0.4 0.4 0.01" pos="0 0 -0.035" material="floor"/>
+    <geom name="base" type="cylinder" size="0.02 0.01" pos="0 0 -0.02" material="housing"/>
+    <!-- The goal (both links stretched along +x) and link 1's stops at ±1.2 rad, drawn on
+         the floor. -->
+    <geom name="goal_mark" type="capsule" fromto="0 0 -0.03 0.2 0 -0.03" size="0.003"
+          material="goal"/>
+    <geom name="stop_plus" type="capsule" fromto="0 0 -0.03 0.0362358 0.0932039 -0.03"
+          size="0.0015" material="stop"/>
+    <geom name="stop_minus" type="capsule" fromto="0 0 -0.03 0.0362358 -0.0932039 -0.03"
+          size="0.0015" material="stop"/>
 
     <body name="rotor1">
       <!-- Massless servo output shaft; its inertia is the joint's armature. -->
@@ -73,7 +106,7 @@
       <!-- m1 = 0.125 kg, centre of mass 0.04 m, I1 = m1 l1²/12 = 1.0417e-4 kg m² about z. -->
       <inertial pos="0.04 0 0" mass="0.125" diaginertia="1e-6 1.0417e-4 1.0417e-4"/>
       <geom name="link1_geom" type="capsule" fromto="0 0 0 0.1 0 0" size="0.008"
-            rgba="0.2 0.4 0.8 1"/>
+            material="link1"/>
 
       <body name="rotor2" pos="0.1 0 0">
         <inertial pos="0 0 0" mass="1e-6" diaginertia="1e-12 1e-12 1e-12"/>
@@ -86,7 +119,8 @@
         <!-- m2 = 0.05 kg, centre of mass 0.06 m, I2 = m2 l2²/12 = 4.1667e-5 kg m² about z. -->
         <inertial pos="0.06 0 0" mass="0.05" diaginertia="1e-6 4.1667e-5 4.1667e-5"/>
         <geom name="link2_geom" type="capsule" fromto="0 0 0 0.1 0 0" size="0.006"
-              rgba="0.8 0.4 0.2 1"/>
+              material="link2"/>
+        <geom name="elbow_hub" type="cylinder" size="0.011 0.009" material="housing"/>
         <site name="tip" pos="0.1 0 0" size="0.005"/>
       </body>
     </body>

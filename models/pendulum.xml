@@ -27,15 +27,42 @@
   <!-- g = 9.81 m/s² (Table 4-1); timestep 5e-3 s; RK4 integrator. -->
   <option timestep="0.005" integrator="RK4" gravity="0 0 -9.81"/>
 
+  <!-- Everything from here to the pole body is visual only: cameras, lights, materials and
+       geoms that collide with nothing and have no mass (the world body's geoms are static).
+       Compiled with them discarded (MjSpec.discard_visual) the model steps bit for bit the
+       same (tests/test_models_visual.py). -->
   <visual>
-    <global offwidth="640" offheight="480"/>
+    <global offwidth="1280" offheight="960"/>
+    <headlight ambient="0.3 0.3 0.3" diffuse="0.3 0.3 0.3" specular="0 0 0"/>
+    <quality shadowsize="1024"/>
   </visual>
 
+  <asset>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.72 0.74 0.78" rgb2="0.62 0.64 0.69"
+             mark="edge" markrgb="0.55 0.57 0.62" width="512" height="512"/>
+    <material name="backdrop" texture="grid" texrepeat="12 12" specular="0"/>
+    <material name="housing" rgba="0.22 0.23 0.26 1" specular="0.5" shininess="0.5"/>
+    <material name="rod" rgba="0.85 0.62 0.2 1" specular="0.6" shininess="0.7"/>
+    <material name="bob" rgba="0.78 0.13 0.12 1" specular="0.6" shininess="0.8"/>
+    <material name="upright" rgba="0.15 0.6 0.3 0.45"/>
+  </asset>
+
   <worldbody>
-    <light pos="0 -0.5 0.5" dir="0 1 -1"/>
-    <!-- Motor housing, visual only (no mass: geoms of the world body are static). -->
+    <!-- "front": looking along the hinge axis (+y), x to the right, upright (θ = 0) up;
+         positive θ swings the bob to the right. -->
+    <camera name="front" pos="0 -0.25 0.005" xyaxes="1 0 0 0 0 1" fovy="35"/>
+    <light name="key" pos="0.12 -0.3 0.25" dir="-0.35 1 -0.8" diffuse="0.5 0.5 0.5"
+           castshadow="true"/>
+    <light name="fill" pos="-0.2 -0.3 0.05" dir="0.6 1 0" diffuse="0.25 0.25 0.25"
+           castshadow="false"/>
+    <geom name="backdrop" type="plane" size="0.2 0.2 0.01" pos="0 0.045 0"
+          euler="1.5707963267948966 0 0" material="backdrop" contype="0" conaffinity="0"/>
+    <!-- Motor housing. -->
     <geom name="motor_housing" type="cylinder" size="0.02 0.015" pos="0 0.02 0"
-          euler="1.5707963267948966 0 0" rgba="0.3 0.3 0.3 1" contype="0" conaffinity="0"/>
+          euler="1.5707963267948966 0 0" material="housing" contype="0" conaffinity="0"/>
+    <!-- The goal: a faint line from the hinge straight up, behind the pole. -->
+    <geom name="upright_mark" type="capsule" fromto="0 0.0045 0 0 0.0045 0.062" size="0.0012"
+          material="upright" contype="0" conaffinity="0"/>
     <body name="pole" pos="0 0 0">
       <!-- Hinge about +y through the motor shaft; qpos = θ (rad), qvel = θ' (rad/s).
            b = 3.0e-6 N m s viscous damping (Table 4-1, "damping z"). The model has no Coulomb
@@ -49,8 +76,8 @@
       <inertial pos="0 0 0.042" mass="0.055" diaginertia="9.398e-5 9.398e-5 1e-9"/>
       <!-- Visual geometry: a disc with an off-centre mass, as on the setup (no mass of its own). -->
       <geom name="rod" type="capsule" fromto="0 0 0 0 0 0.042" size="0.004"
-            rgba="0.8 0.6 0.2 1" mass="0" contype="0" conaffinity="0"/>
-      <geom name="bob" type="sphere" pos="0 0 0.042" size="0.01" rgba="0.8 0.2 0.2 1"
+            material="rod" mass="0" contype="0" conaffinity="0"/>
+      <geom name="bob" type="sphere" pos="0 0 0.042" size="0.01" material="bob"
             mass="0" contype="0" conaffinity="0"/>
     </body>
   </worldbody>

@@ -51,12 +51,15 @@ def _model(model) -> mujoco.MjModel:
 
 
 def body_shapes(model) -> list[Shape]:
-    """The drawable geoms of the compiled ``model`` (invisible ones, alpha 0, left out)."""
+    """The drawable geoms of the compiled ``model`` (invisible ones, alpha 0, left out), in
+    their material's colour if they have one."""
     m = _model(model)
     shapes = []
     for g in range(m.ngeom):
         kind = _KINDS.get(mujoco.mjtGeom(m.geom_type[g]))
-        if kind is None or m.geom_rgba[g, 3] <= 0:
+        matid = m.geom_matid[g]
+        rgba = m.mat_rgba[matid] if matid >= 0 else m.geom_rgba[g]
+        if kind is None or rgba[3] <= 0:
             continue
         body = m.body(m.geom_bodyid[g]).name or f"body{m.geom_bodyid[g]}"
         shapes.append(
@@ -67,7 +70,7 @@ def body_shapes(model) -> list[Shape]:
                 m.geom_pos[g].copy(),
                 m.geom_quat[g].copy(),
                 m.geom_size[g].copy(),
-                m.geom_rgba[g].copy(),
+                rgba.copy(),
             )  # fmt: skip
         )
     return shapes
