@@ -1,7 +1,11 @@
 """Compute the optimal-control references of every task (nominal variant unless given) and
 print them as the Markdown table of docs/results/references.md.
 
-    python scripts/compute_references.py [--variant V] [--out DIR] [--force] [TASK ...]
+    python scripts/compute_references.py [--variant V] [--out DIR] [--force] [--ship] [TASK ...]
+
+``--ship`` also writes each record into the package (``lrsel/reference/data``), as the
+shipped reference: do so when the model, the task or the method changes (a test fails
+while a shipped reference is stale).
 """
 
 from __future__ import annotations
@@ -10,7 +14,8 @@ import argparse
 from pathlib import Path
 
 from lrsel.reference import reference_returns
-from lrsel.reference.store import load
+from lrsel.reference.compute import current_record
+from lrsel.reference.store import ship
 from lrsel.spec import task_names
 
 
@@ -20,6 +25,7 @@ def main() -> None:
     p.add_argument("--variant", default="nominal")
     p.add_argument("--out", type=Path, default=None)
     p.add_argument("--force", action="store_true")
+    p.add_argument("--ship", action="store_true", help="write into lrsel/reference/data")
     args = p.parse_args()
     print("| task | optimum R | optimum R_γ | zero R | zero R_γ | random R | random R_γ | s |")
     print("|---|---|---|---|---|---|---|---|")
@@ -33,7 +39,10 @@ def main() -> None:
             "random_return",
             "random_discounted_return",
         )
-        seconds = load(task, args.variant, args.out)["seconds"]
+        record, _ = current_record(task, args.variant, args.out)
+        if args.ship:
+            ship(record)
+        seconds = record["seconds"]
         print(f"| {task} | " + " | ".join(f"{ref[k]:.1f}" for k in keys) + f" | {seconds} |")
 
 

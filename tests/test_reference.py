@@ -254,3 +254,57 @@ def test_arm_corner_reaches_centre():
     assert trial["return"] > run["seed_return"]  # the best seed is already within 0.1 %
     assert not trial["terminated"] and np.abs(trial["final_state"][0::2]).max() < 0.02
     assert trial["return"] == pytest.approx(-best.cost, rel=1e-6)
+
+
+@pytest.mark.parametrize("task", lrsel.ALL_TASKS)
+def test_shipped_references_are_current_and_replay_their_optimum(task):
+    """The nominal references ship with the package, match the current model, task and
+    method (else: python scripts/compute_references.py --ship), are what a fresh user cache
+    finds, and their stored feedback policies achieve the stored returns on this install."""
+    record = store.read(store.shipped_path(task, "nominal"))
+    assert record is not None and record["fingerprint"] == compute.fingerprint(task, "nominal")
+    assert compute.cached_reference(task) == record["summary"]  # the user cache is empty
+    env = lrsel.load(task)
+    for objective in ("undiscounted", "discounted"):
+        section = record["objectives"][objective]
+        for start, (policy, trial) in enumerate(
+            zip(section["policies"], section["per_start"], strict=True)
+        ):
+            replay = run_trial(env, FeedbackPolicy.from_dict(policy), start, section["gamma"])
+            assert replay["return"] == pytest.approx(trial["return"], rel=1e-9)
+            assert replay["discounted_return"] == pytest.approx(
+                trial["discounted_return"], rel=1e-9
+            )
+    if task == "pendulum-swingup":
+        assert round(record["summary"]["optimum_return"], 1) == -698.7
+
+
+def test_computed_references_go_to_the_user_cache(tmp_path, monkeypatch):
+    """A variant's reference is computed once into $XDG_CACHE_HOME/lrsel/references (not
+    the working directory), then found there from any folder."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    monkeypatch.chdir(tmp_path)
+    calls = []
+
+    def fake_compute(t, v):
+        calls.append((t, v))
+        summary = {"optimum_return": -9.0, "per_start": {"optimum_return": [-9.0]}}
+        return {"fingerprint": compute.fingerprint(t, v), "summary": summary}
+
+    monkeypatch.setattr(compute, "compute_reference", fake_compute)
+    assert compute.cached_reference("pendulum-swingup", "heavier") is None
+    ref = reference_returns("pendulum-swingup", "heavier")
+    expected = tmp_path / "cache" / "lrsel" / "references" / "pendulum-swingup__heavier.json"
+    assert ref["cached_in"] == str(expected) and expected.is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cache"]
+    other = tmp_path / "elsewhere"
+    other.mkdir()
+    monkeypatch.chdir(other)
+    assert compute.cached_reference("pendulum-swingup", "heavier")["optimum_return"] == -9.0
+    assert reference_returns("pendulum-swingup", "heavier")["optimum_return"] == -9.0
+    assert len(calls) == 1
+    # The nominal reference is the shipped one: nothing is computed for it.
+    assert reference_returns("pendulum-swingup")["cached_in"].endswith(
+        "lrsel/reference/data/pendulum-swingup__nominal.json"
+    )
+    assert len(calls) == 1

@@ -1,5 +1,15 @@
-"""Optimal-control references (the ceiling of every learning curve) and normalised scores."""
+"""Optimal-control references (the ceiling of every learning curve) and normalised scores.
 
-from lrsel.reference.compute import compute_reference, normalised_score, reference_returns
+The names below are imported on first use, so that ``lrsel.reference.cli`` (part of every
+``lrsel`` command's parser) does not import MuJoCo.
+"""
 
-__all__ = ["compute_reference", "normalised_score", "reference_returns"]
+__all__ = ["cached_reference", "compute_reference", "normalised_score", "reference_returns"]
+
+
+def __getattr__(name: str):
+    if name in __all__:
+        from lrsel.reference import compute
+
+        return getattr(compute, name)
+    raise AttributeError(f"module 'lrsel.reference' has no attribute {name!r}")

@@ -14,11 +14,16 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``reference`` subcommand on an argparse ``subparsers`` object."""
     p = subparsers.add_parser(
         "reference",
-        help="optimal-control reference returns of a task (computed once, then cached)",
+        help="optimal-control reference returns of a task (shipped for the nominal tasks; "
+        "computed once per variant, then cached)",
     )
     p.add_argument("task", help="task name (see 'lrsel list')")
     p.add_argument("--variant", default="nominal", help="model/environment variant")
-    p.add_argument("--out", help="cache folder for the reference JSON (default runs/references)")
+    p.add_argument(
+        "--out",
+        help="cache folder for the reference JSON (default: the per-user cache, "
+        "$XDG_CACHE_HOME/lrsel/references or ~/.cache/lrsel/references)",
+    )
     p.add_argument("--force", action="store_true", help="recompute even if a cache is valid")
     p.set_defaults(func=cmd_reference)
     return p

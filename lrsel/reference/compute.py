@@ -28,17 +28,24 @@ METHOD_VERSION = 2  # bump when the method changes; cached records of other vers
 OBJECTIVES = {"undiscounted": "return", "discounted": "discounted_return"}
 
 
+# Task-spec entries that cannot change the optimum: prose, the other variants (only the
+# one in question counts) and agent tables.
+NOT_FINGERPRINTED = ("description", "source", "variants", "agents")
+
+
 def fingerprint(task: str, variant: str) -> str:
-    """sha256 of the variant's compiled MJCF, the task spec and ``METHOD_VERSION``."""
+    """sha256 of what the reference depends on: the physics of the variant's MJCF (its
+    visual elements discarded, ``lrsel.loading.physics_xml``), the task spec without
+    ``NOT_FINGERPRINTED``, the variant's environment options and ``METHOD_VERSION``."""
+    from lrsel.loading import model_spec, physics_xml
     from lrsel.spec import load_spec
     from lrsel.variants import resolve_variant
 
     spec = load_spec(task)
     resolved = resolve_variant(spec, variant)
-    mj = mujoco.MjSpec.from_file(str(spec.model))
-    resolved.edit(mj)
-    task_dict = {k: v for k, v in spec.to_dict().items() if k != "variants"}  # only this one counts
-    text = mj.to_xml() + json.dumps(task_dict, sort_keys=True, default=str)
+    task_dict = {k: v for k, v in spec.to_dict().items() if k not in NOT_FINGERPRINTED}
+    text = physics_xml(model_spec(spec, resolved))
+    text += json.dumps(task_dict, sort_keys=True, default=str)
     text += f"|{variant}|{resolved.env_options}|{METHOD_VERSION}"
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -228,32 +235,43 @@ def summarise(record: dict) -> dict:
     return out
 
 
+def current_record(
+    task: str, variant: str = "nominal", cache_dir: Path | None = None
+) -> tuple[dict, Path] | tuple[None, None]:
+    """The first reference record of (task, variant) whose fingerprint is current, and its
+    file (``store.candidates``: the user cache, then the shipped ones), else (None, None)."""
+    expected = None
+    for path in store.candidates(task, variant, cache_dir):
+        record = store.read(path)
+        if record is None:
+            continue
+        expected = expected or fingerprint(task, variant)
+        if record.get("fingerprint") == expected:
+            return record, path
+    return None, None
+
+
 def reference_returns(
     task: str, variant: str = "nominal", cache_dir: Path | None = None, force: bool = False
 ) -> dict:
     """The reference and baseline returns of (task, variant): ``optimum_return``,
     ``optimum_discounted_return``, ``zero_*``, ``random_*`` (means over the starts) and
-    ``per_start`` lists. Read from the cache, or computed (minutes) and cached when missing,
-    stale (model, spec or method changed) or ``force``d."""
-    record = None if force else store.load(task, variant, cache_dir)
-    if record is None or record.get("fingerprint") != fingerprint(task, variant):
+    ``per_start`` lists. Read from the user cache or the shipped references, or computed
+    (minutes) and saved to ``cache_dir`` (default the user cache) when missing, stale
+    (model, spec or method changed) or ``force``d."""
+    record, path = (None, None) if force else current_record(task, variant, cache_dir)
+    if record is None:
         record = compute_reference(task, variant)
-        store.save(record, task, variant, cache_dir)
-    return {
-        **record["summary"],
-        "task": task,
-        "variant": variant,
-        "cached_in": str(store.cache_path(task, variant, cache_dir)),
-    }
+        path = store.save(record, task, variant, cache_dir)
+    return {**record["summary"], "task": task, "variant": variant, "cached_in": str(path)}
 
 
 def cached_reference(task: str, variant: str = "nominal", cache_dir: Path | None = None):
-    """The cached reference summary of (task, variant) if present and current, else None
-    (never computes: that takes minutes, see ``reference_returns``)."""
-    record = store.load(task, variant, cache_dir)
-    if record is None or record.get("fingerprint") != fingerprint(task, variant):
-        return None
-    return record["summary"]
+    """The reference summary of (task, variant) from the user cache or the shipped
+    references if current, else None (never computes: that takes minutes, see
+    ``reference_returns``)."""
+    record, _ = current_record(task, variant, cache_dir)
+    return None if record is None else record["summary"]
 
 
 def normalised_score(R, R_zero, R_opt):

@@ -1,4 +1,15 @@
-"""JSON cache of the references, one file per (task, variant), written atomically."""
+"""Where the references live, one JSON file per (task, variant), written atomically.
+
+* **Shipped**: the nominal tasks' references come inside the package
+  (``lrsel/reference/data/TASK__nominal.json``), so every install has them.
+* **Per-user cache**: references computed by ``lrsel reference TASK --variant V`` go to the
+  platform's user cache folder (``$XDG_CACHE_HOME/lrsel/references``, by default
+  ``~/.cache/lrsel/references`` on Linux; ``platformdirs.user_cache_path``), the same from
+  any working directory.
+
+A record is used only while its fingerprint matches the current model, task and method
+(``lrsel.reference.compute.fingerprint``).
+"""
 
 from __future__ import annotations
 
@@ -7,30 +18,65 @@ import os
 import tempfile
 from pathlib import Path
 
-DEFAULT_DIR = Path("runs") / "references"
+SHIPPED_DIR = Path(__file__).resolve().parent / "data"
+
+
+def user_cache_dir() -> Path:
+    """The per-user cache folder of the references (not created here)."""
+    from platformdirs import user_cache_path
+
+    return user_cache_path("lrsel", appauthor=False) / "references"
 
 
 def cache_path(task: str, variant: str, cache_dir: Path | None = None) -> Path:
-    return Path(cache_dir or DEFAULT_DIR) / f"{task}__{variant}.json"
+    return Path(cache_dir or user_cache_dir()) / f"{task}__{variant}.json"
 
 
-def load(task: str, variant: str, cache_dir: Path | None = None) -> dict | None:
-    """The cached reference, or None if missing or unreadable."""
-    path = cache_path(task, variant, cache_dir)
+def shipped_path(task: str, variant: str) -> Path:
+    return SHIPPED_DIR / f"{task}__{variant}.json"
+
+
+def read(path: Path) -> dict | None:
+    """The record in ``path``, or None if missing or unreadable."""
     try:
-        return json.loads(path.read_text())
+        return json.loads(Path(path).read_text())
     except (OSError, ValueError):
         return None
 
 
+def load(task: str, variant: str, cache_dir: Path | None = None) -> dict | None:
+    """The cached reference (``cache_dir`` or the user cache), or None."""
+    return read(cache_path(task, variant, cache_dir))
+
+
+def candidates(task: str, variant: str, cache_dir: Path | None = None) -> list[Path]:
+    """Where to look for a reference, in order: ``cache_dir`` alone if given, else the user
+    cache, then the shipped references."""
+    if cache_dir is not None:
+        return [cache_path(task, variant, cache_dir)]
+    return [cache_path(task, variant), shipped_path(task, variant)]
+
+
 def save(record: dict, task: str, variant: str, cache_dir: Path | None = None) -> Path:
-    """Write ``record`` to a temporary file in the cache folder, then ``os.replace`` it."""
-    path = cache_path(task, variant, cache_dir)
+    """Write ``record`` to the cache folder (``cache_dir`` or the user cache)."""
+    return _write(record, cache_path(task, variant, cache_dir), indent=1)
+
+
+def ship(record: dict) -> Path:
+    """Write ``record`` (compact) among the shipped references, for a release: the nominal
+    tasks' references are recomputed and shipped with
+    ``python scripts/compute_references.py --ship`` when the model, task or method changes."""
+    return _write(record, shipped_path(record["task"], record["variant"]), indent=None)
+
+
+def _write(record: dict, path: Path, indent: int | None) -> Path:
+    """Write strict JSON to a temporary file beside ``path``, then ``os.replace`` it."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
+    separators = (",", ":") if indent is None else None
     try:
         with os.fdopen(fd, "w") as fh:
-            json.dump(record, fh, indent=1)
+            json.dump(record, fh, indent=indent, separators=separators, allow_nan=False)
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
