@@ -117,8 +117,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise UserError("--workers must be at least 1")
     summary = run_experiment(
-        config, out, args.workers, not args.quiet, observer_factory=factory, observer_rep=rerun_rep
-    )
+        config, out, args.workers, not args.quiet, observer_factory=factory,
+        observer_rep=rerun_rep, save_agents=args.save_agents,
+    )  # fmt: skip
     lo, hi = summary["final_return_ci95"]
     print(
         f"final return {summary['final_return']:.1f} (95% CI {lo:.1f} .. {hi:.1f}), "
@@ -232,6 +233,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="heat maps every N trials (default auto: after the last trial and, within 3%% "
         "of the run time, others)",
     )
+    p.add_argument(
+        "--save-agents", action="store_true",
+        help="keep each repetition's final agent in OUT/agents/rep-NNN.agent (for lrsel render)",
+    )  # fmt: skip
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser(
@@ -283,6 +288,9 @@ def build_parser() -> argparse.ArgumentParser:
     from lrsel.reference.cli import add_parser as add_reference_parser
 
     add_reference_parser(sub)
+    from lrsel.render import add_parser as add_render_parser
+
+    add_render_parser(sub)
     return parser
 
 

@@ -85,12 +85,14 @@ def run_repetition(
     on_trial=None,
     observer: RunObserver | None = None,
     agent=None,
+    save_agent: Path | None = None,
 ) -> list[tuple]:
     """Run repetition ``rep`` of ``config``; return one CSV row per trial (``CSV_COLUMNS``).
 
     ``on_trial()`` is called after every trial (progress reporting); ``observer`` receives
     every trial's ``TrialRecord`` (step buffers are only kept when there is one). ``agent``
     runs a given agent (e.g. a trained one in greedy mode) instead of a new one.
+    ``save_agent``: a file to which the agent is saved after the last trial.
     """
     spec = load_spec(config.task)
     env_seq, agent_seq = repetition_seeds(config.seed, config.reps)[rep].spawn(2)
@@ -155,6 +157,8 @@ def run_repetition(
     finally:
         if observer is not None:
             observer.close()
+    if save_agent is not None:
+        agent.save(save_agent)
     return rows
 
 
@@ -166,13 +170,21 @@ def _init_worker(queue) -> None:
     _progress_queue = queue
 
 
-def _worker(config: RunConfig, rep: int, observer_factory=None) -> tuple[int, list[tuple], dict]:
+def _worker(
+    config: RunConfig, rep: int, observer_factory=None, agents_dir: Path | None = None
+) -> tuple[int, list[tuple], dict]:
     record = run_config_record(config, rep)
     queue = _progress_queue
     observer = None if observer_factory is None else observer_factory()
     on_trial = None if queue is None else lambda: queue.put(1)
-    rows = run_repetition(config, rep, on_trial=on_trial, observer=observer)
+    save = None if agents_dir is None else agent_path(agents_dir, rep)
+    rows = run_repetition(config, rep, on_trial=on_trial, observer=observer, save_agent=save)
     return rep, rows, record
+
+
+def agent_path(agents_dir: Path, rep: int) -> Path:
+    """Where ``run_experiment(save_agents=True)`` keeps repetition ``rep``'s final agent."""
+    return Path(agents_dir) / f"rep-{rep:03d}.agent"
 
 
 # Repetitions always run in worker processes with single-threaded BLAS, so that a result does
@@ -201,10 +213,12 @@ def run_experiment(
     progress: bool = True,
     observer_factory=None,
     observer_rep: int = 0,
+    save_agents: bool = False,
 ) -> dict[str, Any]:
     """Run all repetitions in ``workers`` processes (default: all cores), writing each
     repetition's CSV and JSON as soon as it finishes, then ``aggregate.csv`` and
-    ``summary.json``. Returns the summary.
+    ``summary.json``. Returns the summary. ``save_agents`` keeps each repetition's final
+    agent in ``out/agents/rep-NNN.agent`` (``Agent.save``).
 
     ``observer_factory``, a picklable callable without arguments (e.g. a ``functools.partial``
     of a class), builds a ``RunObserver`` inside the worker of repetition ``observer_rep``
@@ -218,9 +232,15 @@ def run_experiment(
         from tqdm import tqdm
 
         bar = tqdm(total=config.trials * config.reps, unit="trial", desc=config.agent)
+    agents_dir = None
+    if save_agents:
+        agents_dir = out / "agents"
+        agents_dir.mkdir(parents=True, exist_ok=True)
     with worker_pool(workers, config.reps, queue) as pool:
         pending = {
-            pool.submit(_worker, config, rep, observer_factory if rep == observer_rep else None)
+            pool.submit(
+                _worker, config, rep, observer_factory if rep == observer_rep else None, agents_dir
+            )
             for rep in range(config.reps)
         }
         while pending:
