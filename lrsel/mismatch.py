@@ -187,7 +187,7 @@ def run_mismatch(plan: MismatchPlan, out: Path, quiet: bool = False) -> list[dic
                 }  # fmt: skip
             rows.append(row)
     write_tables(rows, out, plan)
-    plot_scans(rows, out)
+    plot_scans(rows, out, plan.task)
     return rows
 
 
@@ -226,8 +226,9 @@ def write_tables(rows: list[dict], out: Path, plan: MismatchPlan) -> None:
     atomic_write_text(out / "mismatch.md", "\n".join(lines) + "\n")
 
 
-def plot_scans(rows: list[dict], out: Path) -> list[Path]:
-    """One figure per scanned effect: return against magnitude, one line per agent."""
+def plot_scans(rows: list[dict], out: Path, task: str | None = None) -> list[Path]:
+    """One figure per scanned effect: return against magnitude (in the effect's unit,
+    ``lrsel.plotting.effect_axis``), one line per agent."""
     effects = sorted({r["effect"] for r in rows if r["effect"]})
     if not effects:
         return []
@@ -236,12 +237,23 @@ def plot_scans(rows: list[dict], out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from lrsel.plotting import RETURN_LABEL, effect_axis, readable_ticks
+
+    spec = load_spec(task) if task else None
+
     written = []
     for effect in effects:
         keys = [("transfer", "transfer (greedy, learned on nominal)")]
         if any("relearn_final" in r for r in rows if r["effect"] == effect):
             keys.append(("relearn", "relearned on the variant (final return)"))
         fig, axes = plt.subplots(1, len(keys), figsize=(5.5 * len(keys), 4), squeeze=False)
+        scanned = [r for r in rows if r["effect"] == effect]
+        xlabel, x_scale = effect_axis(
+            effect,
+            [r["variant"].partition("=")[2] for r in scanned],
+            [r["magnitude"] for r in scanned],
+            spec,
+        )
         for ax, (key, title) in zip(axes[0], keys, strict=True):
             for agent in sorted({r["agent"] for r in rows}):
                 pts = sorted(
@@ -249,15 +261,16 @@ def plot_scans(rows: list[dict], out: Path) -> list[Path]:
                     key=lambda r: r["magnitude"],
                 )
                 mean_key = "transfer_mean" if key == "transfer" else "relearn_final"
-                x = [r["magnitude"] for r in pts]
+                x = [r["magnitude"] * x_scale for r in pts]
                 y = [r[mean_key] for r in pts]
                 lo = [r[f"{key}_ci95_low"] for r in pts]
                 hi = [r[f"{key}_ci95_high"] for r in pts]
                 (line,) = ax.plot(x, y, "o-", label=agent)
                 if np.isfinite(lo).all():
                     ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.25, lw=0)
-            ax.set_xlabel(effect)
-            ax.set_ylabel("return per trial")
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel(RETURN_LABEL)
+            readable_ticks(ax)
             ax.set_title(title, fontsize=10)
             ax.grid(alpha=0.3)
             ax.legend()

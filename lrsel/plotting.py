@@ -11,6 +11,73 @@ import numpy as np
 from lrsel.analysis import mean_ci, read_repetitions
 from lrsel.errors import UserError
 
+RETURN_LABEL = "return per trial (sum of rewards)"
+SCORE_LABEL = "normalised score (0 zero action, 1 optimum)"
+
+# Axis quantity and unit of each effect's scanned value (a plain number; "Nx" values are
+# scales of the nominal value, "Ndeg" angles in degrees). "{state}"/"{unit}": the task's
+# first state component, which the magnitude of a per-component noise scan is.
+EFFECT_AXES = {
+    "ideal": ("rigid core only", "0 off, 1 on"),
+    "backlash": ("backlash half-width δ", "rad"),
+    "friction": ("added Coulomb friction", "N m"),
+    "damping": ("added viscous damping", "N m s"),
+    "rotor_inertia": ("added rotor inertia", "kg m²"),
+    "mass": ("pendulum mass", "× nominal"),
+    "length": ("pendulum length", "× nominal"),
+    "mass1": ("link 1 mass", "× nominal"),
+    "mass2": ("link 2 mass", "× nominal"),
+    "length1": ("link 1 length", "× nominal"),
+    "length2": ("link 2 length", "× nominal"),
+    "motor_K": ("motor constant K", "× nominal"),
+    "motor_R": ("motor resistance R", "× nominal"),
+    "gain": ("actuator gain", "× nominal"),
+    "control_period": ("control period", "s"),
+    "delay": ("action delay", "control steps"),
+    "noise": ("sensor noise σ of {state}", "{unit}"),
+    "quantisation": ("encoder resolution", "rad"),
+    "faults": ("faulty readings", "probability per sample"),
+    "fault_offset": ("faulty reading's jump", "rad"),
+    "fault_length": ("faulty reading's length", "samples"),
+    "fd_velocity": ("finite-difference velocity", "0 off, 1 on"),
+    "reward_from": ("reward from", "0 true, 1 observed"),
+}
+_SCALED = {"friction", "damping", "rotor_inertia"}  # "Nx" scales these instead of adding
+_PREFIXES = ((1.0, ""), (1e-3, "m"), (1e-6, "µ"), (1e-9, "n"))  # largest first
+_SI_UNITS = {"N m", "N m s", "kg m²", "rad", "s"}
+
+
+def readable_ticks(ax, nbins: int = 6) -> None:
+    """At most ``nbins`` + 1 ticks on each axis at round steps, so labels do not collide."""
+    from matplotlib.ticker import MaxNLocator
+
+    for axis in (ax.xaxis, ax.yaxis):
+        if axis.get_scale() == "linear":
+            axis.set_major_locator(MaxNLocator(nbins=nbins, steps=[1, 2, 2.5, 5, 10]))
+
+
+def effect_axis(
+    effect: str, values: Sequence[str], magnitudes: Sequence[float], spec=None
+) -> tuple[str, float]:
+    """The axis label "quantity (unit)" of a scan over ``effect`` with the given value
+    strings and their ``magnitudes``, and the factor that turns magnitudes into the label's
+    unit: the SI prefix that keeps the largest at 1 or more (0.004 N m → 4 mN m)."""
+    quantity, unit = EFFECT_AXES.get(effect, (effect, ""))
+    texts = [str(v).strip() for v in values]
+    if effect in _SCALED and texts and all(v.endswith("x") for v in texts):
+        quantity, unit = quantity.removeprefix("added "), "× nominal"
+    if effect == "quantisation" and texts and all(v.endswith("deg") for v in texts):
+        unit = "deg"
+    if "{" in quantity + unit:
+        state, state_unit = (spec.state_names[0], spec.state_units[0]) if spec else ("s1", "")
+        quantity, unit = quantity.format(state=state), unit.format(unit=state_unit)
+    scale = 1.0
+    if unit in _SI_UNITS:
+        largest = max((abs(m) for m in magnitudes), default=0.0)
+        factor, prefix = next(((f, p) for f, p in _PREFIXES if largest >= f), (1.0, ""))
+        scale, unit = 1.0 / factor, prefix + unit
+    return (f"{quantity} ({unit})" if unit else quantity), scale
+
 
 def _run_label(run_dir: Path) -> tuple[str, float]:
     summary = run_dir / "summary.json"
@@ -78,8 +145,9 @@ def plot_runs(
         if first_time is None:
             minutes = np.cumsum(reps["steps"].mean(axis=0)) * period / 60.0
             first_time = (trials, minutes)
-    ax.set_xlabel("trial")
-    ax.set_ylabel("normalised score" if normalised else "return per trial")
+    ax.set_xlabel("trial number")
+    ax.set_ylabel(SCORE_LABEL if normalised else RETURN_LABEL)
+    readable_ticks(ax)
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
     if title:
