@@ -103,15 +103,17 @@ def rollout_frames(env, agent, trials: int, width: int, height: int, progress: b
         bar.close()
 
 
-def write_clip(frames, out: Path, fps: float) -> int:
-    """Write ``frames`` (an iterable of uint8 images) to ``out`` (.gif or .mp4) at ``fps``
-    frames per second, through a temporary file; returns the number of frames."""
+def write_clip(frames, out: Path, interval: float) -> int:
+    """Write ``frames`` (an iterable of uint8 images), ``interval`` s apart, to ``out``
+    (.gif, whose delays are whole 10 ms, or .mp4) through a temporary file; returns the
+    number of frames."""
     import imageio.v2 as imageio
 
     suffix = out.suffix.lower()
     tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
     if suffix == ".gif":
-        writer = imageio.get_writer(tmp, mode="I", duration=1000.0 / fps, loop=0)
+        delay_ms = 10 * round(100 * interval)
+        writer = imageio.get_writer(tmp, mode="I", duration=delay_ms, loop=0)
     else:
         try:
             import imageio_ffmpeg  # noqa: F401
@@ -119,7 +121,7 @@ def write_clip(frames, out: Path, fps: float) -> int:
             raise UserError(
                 "writing .mp4 needs imageio-ffmpeg: pip install 'lrsel[video]' (or use .gif)"
             ) from None
-        writer = imageio.get_writer(tmp, fps=fps, codec="libx264", macro_block_size=8)
+        writer = imageio.get_writer(tmp, fps=1.0 / interval, codec="libx264", macro_block_size=8)
     n = 0
     try:
         with writer:
@@ -202,9 +204,9 @@ def cmd_render(args: argparse.Namespace) -> int:
     else:
         cls = agent_class(args.agent or "zero")
         agent = cls(spec, cls.resolve_params(spec), np.random.default_rng(args.seed))
-    fps = 1.0 / (frame_stride(env.control_timestep()) * env.control_timestep())
+    interval = frame_stride(env.control_timestep()) * env.control_timestep()
     frames = rollout_frames(env, agent, args.trials, width, height, progress=not args.quiet)
-    n = write_clip(frames, args.out, fps)
-    print(f"{n} frames at {fps:.1f} fps", file=sys.stderr)
+    n = write_clip(frames, args.out, interval)
+    print(f"{n} frames, {1000 * interval:.0f} ms apart", file=sys.stderr)
     print(args.out)
     return 0
