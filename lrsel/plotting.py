@@ -42,7 +42,6 @@ EFFECT_AXES = {
     "fd_velocity": ("finite-difference velocity", "0 off, 1 on"),
     "reward_from": ("reward from", "0 true, 1 observed"),
 }
-_SCALED = {"friction", "damping", "rotor_inertia"}  # "Nx" scales these instead of adding
 _PREFIXES = ((1.0, ""), (1e-3, "m"), (1e-6, "µ"), (1e-9, "n"))  # largest first
 _SI_UNITS = {"N m", "N m s", "kg m²", "rad", "s"}
 
@@ -64,12 +63,14 @@ def effect_axis(
     unit: the SI prefix that keeps the largest at 1 or more (0.004 N m → 4 mN m)."""
     quantity, unit = EFFECT_AXES.get(effect, (effect, ""))
     texts = [str(v).strip() for v in values]
-    if effect in _SCALED and texts and all(v.endswith("x") for v in texts):
+    if texts and all(v.endswith("x") for v in texts):  # "Nx" scales the nominal value
         quantity, unit = quantity.removeprefix("added "), "× nominal"
     if effect == "quantisation" and texts and all(v.endswith("deg") for v in texts):
         unit = "deg"
     if "{" in quantity + unit:
-        state, state_unit = (spec.state_names[0], spec.state_units[0]) if spec else ("s1", "")
+        state, state_unit = (
+            (spec.state_names[0], spec.state_units[0]) if spec else ("state 1", "state units")
+        )
         quantity, unit = quantity.format(state=state), unit.format(unit=state_unit)
     scale = 1.0
     if unit in _SI_UNITS:
