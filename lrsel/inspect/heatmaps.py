@@ -65,16 +65,16 @@ class MapPlane:
 
 def _bounds(spec: TaskSpec, domain, j: int) -> tuple[float, float]:
     """The map range of state component j: the agent's ``state_domain()`` if it has one,
-    else ±π for an angle that wraps, the observation limit, or the termination range."""
+    else ±π for an angle that wraps, the termination range, or the observation limit."""
     if domain is not None:
         return float(domain[0][j]), float(domain[1][j])
     if spec.periodic[j]:
         return -math.pi, math.pi
-    if math.isfinite(spec.observation_limit[j]):
-        return -float(spec.observation_limit[j]), float(spec.observation_limit[j])
     t = spec.termination
     if t is not None and j in t.state_index:
         return float(t.low), float(t.high)
+    if math.isfinite(spec.observation_limit[j]):
+        return -float(spec.observation_limit[j]), float(spec.observation_limit[j])
     return -1.0, 1.0
 
 
