@@ -1,13 +1,19 @@
 """Environment wrappers for the timing and sensing effects of ``lrsel.variants``.
 
 Each wrapper is a ``dm_env.Environment`` around a dm_control ``control.Environment`` (or
-another wrapper) and forwards every other attribute (``physics``, ``task``,
-``control_timestep``, ...) to it, so agents and the runner see the same interface.
+another wrapper) that behaves like the environment it wraps:
+
+* every attribute it does not declare itself (``physics``, ``task``, ``control_timestep``,
+  ...) is read from, and written to, the wrapped environment;
+* ``step()`` after a LAST time step (or before the first ``reset()``) starts a new episode,
+  exactly as an explicit ``reset()`` does (dm_env's auto-reset; the action is ignored);
+* it pickles and deep-copies (with the wrapped environment) and goes on bit for bit.
 """
 
 from __future__ import annotations
 
 import collections
+from typing import ClassVar
 
 import dm_env
 import numpy as np
@@ -17,18 +23,53 @@ from lrsel.spec import TaskSpec
 
 
 class EnvironmentWrapper(dm_env.Environment):
-    """Forward everything to ``env``; subclasses override ``reset`` and ``step``."""
+    """Forward everything to ``env``; subclasses implement ``_reset`` and ``_step``.
+
+    Attributes annotated on a wrapper class (and ``_env``) live on the wrapper; reads and
+    writes of any other attribute go to the wrapped environment.
+    """
+
+    _env: dm_env.Environment
+    _reset_next_step: bool
+    _own: ClassVar[frozenset[str]] = frozenset()
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        super().__init_subclass__(**kwargs)
+        cls._own = frozenset(n for k in cls.__mro__ for n in vars(k).get("__annotations__", {}))
 
     def __init__(self, env) -> None:
         self._env = env
+        self._reset_next_step = True
 
     def __getattr__(self, name):
-        return getattr(self._env, name)
+        # Called only for names not found on the wrapper. Special names and a wrapper that
+        # is being unpickled or copied (no ``_env`` yet) must not forward: that recursed.
+        env = self.__dict__.get("_env")
+        if env is None or (name.startswith("__") and name.endswith("__")):
+            raise AttributeError(name)
+        return getattr(env, name)
+
+    def __setattr__(self, name, value) -> None:
+        if name in self._own or hasattr(type(self), name):
+            object.__setattr__(self, name, value)
+        else:
+            setattr(self._env, name, value)
 
     def reset(self) -> dm_env.TimeStep:
-        return self._env.reset()
+        self._reset_next_step = False
+        return self._reset()
 
     def step(self, action) -> dm_env.TimeStep:
+        if self._reset_next_step:
+            return self.reset()
+        ts = self._step(action)
+        self._reset_next_step = ts.last()
+        return ts
+
+    def _reset(self) -> dm_env.TimeStep:
+        return self._env.reset()
+
+    def _step(self, action) -> dm_env.TimeStep:
         return self._env.step(action)
 
     def action_spec(self):
@@ -41,21 +82,27 @@ class EnvironmentWrapper(dm_env.Environment):
         self._env.close()
 
 
+EnvironmentWrapper._own = frozenset(EnvironmentWrapper.__annotations__)
+
+
 class DelayedActions(EnvironmentWrapper):
     """Action delay of ``delay`` control steps: the action applied during step k is the one
     chosen at step k − d; during the first d steps of a trial the actuators get zero."""
 
+    delay: int
+    _queue: collections.deque
+
     def __init__(self, env, delay: int) -> None:
         super().__init__(env)
         self.delay = int(delay)
-        self._queue: collections.deque = collections.deque()
+        self._queue = collections.deque()
 
-    def reset(self) -> dm_env.TimeStep:
+    def _reset(self) -> dm_env.TimeStep:
         zero = np.zeros(self._env.action_spec().shape)
         self._queue = collections.deque([zero] * self.delay)
         return self._env.reset()
 
-    def step(self, action) -> dm_env.TimeStep:
+    def _step(self, action) -> dm_env.TimeStep:
         self._queue.append(np.array(action, dtype=float))
         return self._env.step(self._queue.popleft())
 
@@ -78,6 +125,23 @@ class Sensors(EnvironmentWrapper):
     ``"true"`` keeps the simulator's reward of the true state. All randomness comes from
     ``rng`` (the run's seeded generator), so one seed gives the same faults.
     """
+
+    spec: TaskSpec
+    rng: np.random.Generator
+    noise: np.ndarray
+    quantisation: float
+    faults: float
+    fault_offset: float
+    fault_length: int
+    fd_velocity: bool
+    reward_from: str
+    angles: np.ndarray
+    rates: np.ndarray
+    _period: float
+    _reward: object
+    _fault_left: np.ndarray
+    _fault_value: np.ndarray
+    _prev_angles: np.ndarray | None
 
     def __init__(
         self,
@@ -108,8 +172,7 @@ class Sensors(EnvironmentWrapper):
         self._reward = env.task.reward_function
         self._fault_left = np.zeros(len(self.angles), dtype=int)
         self._fault_value = np.zeros(len(self.angles))
-        self._prev_angles: np.ndarray | None = None
-        self._done = False
+        self._prev_angles = None
 
     def measure(self, s: np.ndarray) -> np.ndarray:
         """One sensor reading of the true state ``s`` (advances the fault and FD memory)."""
@@ -149,16 +212,14 @@ class Sensors(EnvironmentWrapper):
         reward = self._reward.of_wrapped(x, self._env.task.applied_action)
         if ts.last() or not self._reward.is_terminal_state(x):
             return ts._replace(observation=obs, reward=reward)
-        self._done = True  # the measured state left the range: the safety stop ends the trial
+        # The measured state left the range: the safety stop ends the trial (and the next
+        # step() starts a new one, as after any LAST step).
         return dm_env.TimeStep(dm_env.StepType.LAST, reward, 0.0, obs)
 
-    def reset(self) -> dm_env.TimeStep:
+    def _reset(self) -> dm_env.TimeStep:
         self._fault_left[:] = 0
         self._prev_angles = None
-        self._done = False
         return self._observed(self._env.reset())
 
-    def step(self, action) -> dm_env.TimeStep:
-        if self._done:
-            return self.reset()
+    def _step(self, action) -> dm_env.TimeStep:
         return self._observed(self._env.step(action))
