@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 from dm_control.mujoco import wrapper
@@ -19,7 +21,13 @@ def compile_model(task: TaskSpec, variant: ResolvedVariant) -> mujoco.MjModel:
     """The task's MJCF compiled through ``mujoco.MjSpec`` with the variant's model edits."""
     spec = mujoco.MjSpec.from_file(str(task.model))
     variant.edit(spec)
-    return spec.compile()
+    try:
+        return spec.compile()
+    except ValueError as exc:
+        reason = " ".join(str(exc).split())
+        raise UserError(
+            f"variant {variant.name!r} of {task.name} does not compile: {reason}"
+        ) from None
 
 
 def load(task: str, variant: str = "nominal", seed=None) -> control.Environment:
@@ -32,11 +40,13 @@ def load(task: str, variant: str = "nominal", seed=None) -> control.Environment:
     resolved = resolve_variant(spec, variant)
     physics = PHYSICS[spec.domain].from_model(wrapper.MjModel(compile_model(spec, resolved)))
     period = resolved.env_options.get("control_period", spec.control_period)
-    steps = period / physics.model.opt.timestep
-    if abs(steps - round(steps)) > 1e-8 * steps:
+    dt = physics.model.opt.timestep
+    steps = period / dt
+    if round(steps) < 1 or abs(steps - round(steps)) > 1e-8 * steps:
+        near = sorted({max(1, math.floor(steps)), max(1, math.ceil(steps))})
         raise UserError(
-            f"control period {period} s is not a multiple of the "
-            f"{physics.model.opt.timestep} s time step"
+            f"control period {period:g} s is not a multiple of the {dt:g} s time step "
+            f"(e.g. {' or '.join(f'{k * dt:g}' for k in near)})"
         )
     env = control.Environment(
         physics,

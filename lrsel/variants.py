@@ -12,6 +12,14 @@ Variants are named in the task spec (``[variants.NAME]`` with an ``effects`` tab
 given inline: ``"friction=2x,delay=1"``, or a named variant plus effects, ``"setup,delay=2"``
 (later items override earlier ones). Values of the form ``Nx`` scale the nominal value;
 plain numbers for friction, damping and rotor inertia are added to it (SI units).
+
+Values are checked against sanity bounds, not physical limits: a scale factor lies in
+``SCALE_RANGE`` (``0x`` also switches friction, damping or rotor inertia off), an added
+amount or a noise standard deviation is at most ``AMOUNT_MAX`` (SI or state units), an
+angle (backlash, quantisation, fault offset) at most π rad, and a delay or a fault lasts
+fewer control steps than a trial. The control period must be a multiple of the model's time
+step (checked when the model is compiled) and at most the trial; one that does not divide
+the trial gives ⌈T/period⌉ steps, the last ending after T (dm_control's rule).
 """
 
 from __future__ import annotations
@@ -30,6 +38,10 @@ from lrsel.spec import TaskSpec, Variant
 # Joints where each domain's drive friction and rotor inertia act.
 DRIVE_JOINTS = {"pendulum": ("hinge",), "arm": ("motor1", "motor2")}
 
+SCALE_RANGE = (1e-3, 1e3)  # accepted scale factors Nx
+AMOUNT_MAX = 1e3  # largest added amount (N m, N m s, kg m^2) or noise std (state units)
+ANGLE_MAX = math.pi  # largest backlash half-width, encoder resolution or fault jump, rad
+
 
 # -- value parsers --------------------------------------------------------------------
 def _number(name: str, value: Any) -> float:
@@ -44,26 +56,39 @@ def _number(name: str, value: Any) -> float:
     return x
 
 
-def _positive(name: str, value: Any) -> float:
-    x = _number(name, str(value).removesuffix("x"))
-    if not x > 0:
-        raise UserError(f"effect {name} needs a positive number, got {value!r}")
-    return x
-
-
-def _non_negative(name: str, value: Any) -> float:
+def _bounded(name: str, value: Any, high: float, what: str) -> float:
     x = _number(name, value)
-    if x < 0:
-        raise UserError(f"effect {name} needs a number >= 0, got {value!r}")
+    if not 0 <= x <= high:
+        raise UserError(f"effect {name} needs {what} in [0, {high:g}], got {value!r}")
     return x
+
+
+def _scale(name: str, value: Any) -> float:
+    """A scale factor ``N`` or ``Nx`` within ``SCALE_RANGE``."""
+    x = _number(name, str(value).strip().removesuffix("x"))
+    low, high = SCALE_RANGE
+    if not low <= x <= high:
+        raise UserError(f"effect {name} needs a scale factor in [{low:g}, {high:g}], got {value!r}")
+    return x
+
+
+def _duration(name: str, value: Any) -> float:
+    x = _number(name, value)
+    if not x > 0:
+        raise UserError(f"effect {name} needs a positive number of seconds, got {value!r}")
+    return x
+
+
+def _radians(name: str, value: Any) -> float:
+    return _bounded(name, value, ANGLE_MAX, "an angle (rad)")
 
 
 def _scale_or_add(name: str, value: Any) -> tuple[str, float]:
-    """``"2x"`` → ("scale", 2.0); ``0.01`` → ("add", 0.01)."""
+    """``"2x"`` → ("scale", 2.0) (``0x`` allowed: off); ``0.01`` → ("add", 0.01)."""
     text = str(value).strip()
     if text.endswith("x"):
-        return "scale", _non_negative(name, text[:-1])
-    return "add", _non_negative(name, text)
+        return "scale", 0.0 if _number(name, text[:-1]) == 0 else _scale(name, text)
+    return "add", _bounded(name, text, AMOUNT_MAX, "an added amount (SI units)")
 
 
 def _steps(name: str, value: Any) -> int:
@@ -90,18 +115,18 @@ def _probability(name: str, value: Any) -> float:
 
 
 def _angle(name: str, value: Any) -> float:
-    """An angle in rad, or in degrees with a ``deg`` suffix (``"1deg"``)."""
+    """An angle in rad, or in degrees with a ``deg`` suffix (``"1deg"``), at most π rad."""
     text = str(value).strip()
     if text.endswith("deg"):
-        return math.radians(_non_negative(name, text[:-3]))
-    return _non_negative(name, text)
+        return _radians(name, math.radians(_number(name, text[:-3])))
+    return _radians(name, text)
 
 
 def _sigmas(name: str, value: Any) -> tuple[float, ...]:
     """One standard deviation for every state component, or one per component
     (a TOML list, or ``"0.01:0.1"`` inline), in the components' units."""
     parts = value if isinstance(value, (list, tuple)) else str(value).split(":")
-    return tuple(_non_negative(name, p) for p in parts)
+    return tuple(_bounded(name, p, AMOUNT_MAX, "a standard deviation") for p in parts)
 
 
 def _choice(*options: str) -> Callable[[str, Any], str]:
@@ -233,9 +258,7 @@ EFFECTS: dict[str, Effect] = {
             _flag,
             _edit_ideal,
         ),
-        Effect(
-            "backlash", "gearbox backlash half-width delta, rad", A, _non_negative, _edit_backlash
-        ),
+        Effect("backlash", "gearbox backlash half-width delta, rad", A, _radians, _edit_backlash),
         Effect(
             "friction",
             "Coulomb friction: Nx scales all, a number adds N m on the drive",
@@ -261,42 +284,40 @@ EFFECTS: dict[str, Effect] = {
             "mass",
             "pendulum mass scale (inertia scales with it)",
             P,
-            _positive,
+            _scale,
             _scale_mass("pole"),
         ),
         Effect(
             "length",
             "pendulum length scale (COM distance; inertia x s^2)",
             P,
-            _positive,
+            _scale,
             _scale_length("pole", (), ()),
         ),
-        Effect("mass1", "link 1 mass scale", A, _positive, _scale_mass("link1")),
-        Effect("mass2", "link 2 mass scale", A, _positive, _scale_mass("link2")),
+        Effect("mass1", "link 1 mass scale", A, _scale, _scale_mass("link1")),
+        Effect("mass2", "link 2 mass scale", A, _scale, _scale_mass("link2")),
         Effect(
             "length1",
             "link 1 length scale (moves the elbow)",
             A,
-            _positive,
+            _scale,
             _scale_length("link1", ("rotor2", "link2"), ()),
         ),
-        Effect(
-            "length2", "link 2 length scale", A, _positive, _scale_length("link2", (), ("tip",))
-        ),
+        Effect("length2", "link 2 length scale", A, _scale, _scale_length("link2", (), ("tip",))),
         Effect(
             "motor_K",
             "DC motor constant K scale (torque and back-EMF)",
             P,
-            _positive,
+            _scale,
             _scale_motor(1),
         ),
-        Effect("motor_R", "DC motor resistance R scale", P, _positive, _scale_motor(0)),
-        Effect("gain", "actuator gain (transmission) scale", BOTH, _positive, _scale_gain),
+        Effect("motor_R", "DC motor resistance R scale", P, _scale, _scale_motor(0)),
+        Effect("gain", "actuator gain (transmission) scale", BOTH, _scale, _scale_gain),
         Effect(
             "control_period",
             "control (sampling) period in s, a multiple of the time step",
             BOTH,
-            _positive,
+            _duration,
         ),
         Effect("delay", "action delay in control steps", BOTH, _steps),
         Effect(
@@ -310,7 +331,7 @@ EFFECTS: dict[str, Effect] = {
             "fault_offset",
             "size of a faulty reading's jump, rad (default 1.5)",
             BOTH,
-            _non_negative,
+            _radians,
         ),
         Effect("fault_length", "consecutive samples a fault lasts (default 1)", BOTH, _steps),
         Effect(
@@ -380,8 +401,25 @@ def resolve_variant(task: TaskSpec, name: str) -> ResolvedVariant:
     noise = parsed.get("noise")
     if noise is not None and len(noise) not in (1, task.state_dim):
         raise UserError(f"effect noise needs 1 or {task.state_dim} values, got {len(noise)}")
+    _check_timing(task, parsed)
     env = {k: v for k, v in parsed.items() if k in ENV_EFFECTS}
     return ResolvedVariant(variant.name, parsed, env, task.domain)
+
+
+def _check_timing(task: TaskSpec, parsed: dict[str, Any]) -> None:
+    """The control period fits in a trial; delays and faults are shorter than a trial."""
+    period = parsed.get("control_period", task.control_period)
+    if period > task.time_limit:
+        raise UserError(
+            f"effect control_period must be at most the {task.time_limit:g} s trial, got {period:g}"
+        )
+    steps = math.ceil(task.time_limit / period - 1e-9)
+    for name in ("delay", "fault_length"):
+        if parsed.get(name, 0) >= steps:
+            raise UserError(
+                f"effect {name} must be shorter than a trial ({steps} control steps of "
+                f"{period:g} s), got {parsed[name]}"
+            )
 
 
 def describe_variant(task: TaskSpec, name: str) -> dict[str, Any]:
