@@ -1,4 +1,8 @@
-"""Writing results safely (temporary file, then rename) and describing the software used."""
+"""Writing results safely (temporary file, then rename) and describing the software used.
+
+Files get the permissions of any file the user creates (0666 less the umask), not the 0600
+of ``tempfile.mkstemp``, so collaborators can read runs where the umask allows it.
+"""
 
 from __future__ import annotations
 
@@ -14,7 +18,24 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from lrsel.errors import UserError
+
 _PACKAGES = ("lrsel", "mujoco", "dm-control", "dm-env", "numpy", "scipy", "rerun-sdk")
+
+
+def _umask() -> int:
+    """The process umask, from /proc where it can be read without setting it (setting it to
+    read it would race with other threads creating files)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -22,6 +43,7 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
@@ -35,6 +57,20 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
 def atomic_write_text(path: Path, text: str) -> None:
     """Write ``text`` atomically (see ``atomic_write_bytes``)."""
     atomic_write_bytes(path, text.encode())
+
+
+def check_writable(folder: Path) -> None:
+    """``UserError`` unless files can be written in ``folder`` (or it can be created): tried
+    by creating and removing a temporary folder in the nearest existing ancestor, which also
+    catches what permission bits do not show (read-only or special file systems)."""
+    folder = Path(folder).absolute()
+    base = next(p for p in (folder, *folder.parents) if p.exists())
+    if not base.is_dir():
+        raise UserError(f"cannot write to {folder}: {base} is not a folder")
+    try:
+        os.rmdir(tempfile.mkdtemp(dir=base, prefix=".lrsel-probe-"))
+    except OSError as exc:
+        raise UserError(f"cannot write to {folder}: {exc.strerror} ({base})") from None
 
 
 def write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[Any]]) -> None:
