@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import csv
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from scipy import stats
+
+from lrsel.errors import UserError
 
 AGGREGATE_COLUMNS = (
     "trial", "mean", "ci95_low", "ci95_high", "min", "max",
@@ -15,17 +18,31 @@ AGGREGATE_COLUMNS = (
 )  # fmt: skip
 
 
-def read_repetitions(run_dir: Path) -> dict[str, np.ndarray]:
-    """Stack the per-repetition CSVs of a run: each column as an array (reps, trials)."""
-    files = sorted(Path(run_dir).glob("rep-*.csv"))
+def read_repetitions(
+    run_dir: Path, reps: Sequence[int] | None = None, trials: int | None = None
+) -> dict[str, np.ndarray]:
+    """Stack the per-repetition CSVs of a run (``reps``: only these repetitions; default all
+    ``rep-*.csv``): each column as an array (reps, trials), cut to the shortest repetition.
+    A file that cannot be read as one, or has not ``trials`` rows, is a ``UserError``."""
+    if reps is None:
+        files = sorted(Path(run_dir).glob("rep-[0-9][0-9][0-9].csv"))
+    else:
+        files = [Path(run_dir) / f"rep-{r:03d}.csv" for r in reps]
     if not files:
-        raise FileNotFoundError(f"no rep-*.csv files in {run_dir}")
+        raise UserError(f"no rep-*.csv files in {run_dir}")
     columns: dict[str, list[list[float]]] = {}
     for path in files:
-        with open(path) as f:
-            rows = list(csv.DictReader(f))
-        for key in rows[0]:
-            columns.setdefault(key, []).append([float(r[key]) for r in rows])
+        try:
+            with open(path) as f:
+                rows = list(csv.DictReader(f))
+            if not rows or (trials is not None and len(rows) != trials):
+                raise ValueError(f"{len(rows)} rows, expected {trials or 'some'}")
+            for key in rows[0]:
+                columns.setdefault(key, []).append([float(r[key]) for r in rows])
+        except (OSError, ValueError, TypeError, KeyError, csv.Error) as exc:
+            raise UserError(f"{path} is damaged ({exc})") from None
+    if "trial" not in columns or "return" not in columns:
+        raise UserError(f"{files[0]} is damaged (no trial or return column)")
     n = min(len(v) for v in columns["trial"])
     return {k: np.array([row[:n] for row in v]) for k, v in columns.items()}
 

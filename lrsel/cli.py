@@ -1,8 +1,14 @@
-"""Command line: ``lrsel list`` and ``lrsel run``."""
+"""Command line: ``lrsel list``, ``run``, ``plot``, ``mismatch`` and ``reference``.
+
+Exit codes: 0 done; 1 a repetition failed (the others finished) or results could not be
+written; 2 bad input (one line, nothing written); 130/143 stopped by SIGINT/SIGTERM
+(finished repetitions kept: the same command continues).
+"""
 
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -32,6 +38,58 @@ def _check_agent(cls, spec, params) -> None:
     import numpy as np
 
     cls(spec, params, np.random.default_rng(0))
+
+
+def _at_least(minimum: int, **options: int | None) -> None:
+    """``UserError`` for the first option (``--name``) below ``minimum``."""
+    for name, value in options.items():
+        if value is not None and value < minimum:
+            flag = "--" + name.replace("_", "-")
+            raise UserError(f"{flag} must be at least {minimum}, got {value}")
+
+
+def _check_variants(task: str, names) -> None:
+    """Every variant parses, stays within its bounds, compiles and has a control period the
+    model can run (``lrsel.load`` builds it; no step is taken)."""
+    from lrsel.loading import load
+
+    for name in dict.fromkeys(names):
+        load(task, name, seed=0)
+
+
+def _out_folder(args: argparse.Namespace, default: str) -> Path:
+    return (
+        Path(args.out) if args.out else Path("runs") / f"{default}_{time.strftime('%Y%m%d-%H%M%S')}"
+    )
+
+
+def _continue_command(args: argparse.Namespace, out: Path) -> str:
+    """The command that continues this one: the same arguments, with ``--out`` fixed."""
+    argv = list(args.argv)
+    if not any(a == "--out" or a.startswith("--out=") for a in argv):
+        argv += ["--out", str(out)]
+    return shlex.join(["lrsel", *argv])
+
+
+def _stopped(args: argparse.Namespace, out: Path, stop) -> int:
+    print(
+        f"lrsel {args.command}: stopped: {stop.reason}; {stop.kept} of {stop.total} "
+        f"repetitions are finished and kept in {out}; continue with: "
+        f"{_continue_command(args, out)}",
+        file=sys.stderr,
+    )
+    return stop.code
+
+
+def _report_failures(args: argparse.Namespace, failures: dict, where: Path) -> int:
+    if not failures:
+        return 0
+    print(
+        f"lrsel {args.command}: {len(failures)} repetition(s) failed (reasons above and in "
+        f"{where}); the results are over the others",
+        file=sys.stderr,
+    )
+    return 1
 
 
 def cmd_list(args: argparse.Namespace) -> int:
@@ -73,62 +131,60 @@ def _rerun_options(args: argparse.Namespace, reps: int):
     return parse_sink(args.rerun), None if every == "auto" else int(every), rep
 
 
-def _rerun_factory(sink, every: int | None):
+def _rerun_factory(sink, every: int | None, force: bool = False):
     """Check the sink before the run (may start a viewer, or warn and return None)."""
     from functools import partial
 
     from lrsel.inspect.sinks import make_recorder, prepare_sink
 
-    sink = prepare_sink(sink)
+    sink = prepare_sink(sink, force)
     return None if sink is None else partial(make_recorder, sink, every)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     from lrsel.agents import agent_class
-    from lrsel.experiment import RunConfig, run_experiment
+    from lrsel.experiment import RunConfig
+    from lrsel.jobs import Job, JobRunner, RunStopped
+    from lrsel.runs import Run, check_folder, write_summary
     from lrsel.spec import load_spec
-    from lrsel.variants import resolve_variant
 
     spec = load_spec(args.task)
     cls = agent_class(args.agent)
-    resolve_variant(spec, args.variant)
-    if args.trials < 1 or args.reps < 1:
-        raise UserError("--trials and --reps must be at least 1")
+    _at_least(1, trials=args.trials, reps=args.reps, workers=args.workers)
+    _at_least(0, seed=args.seed)
+    _check_variants(args.task, [args.variant])
     params = cls.resolve_params(spec, _parse_sets(args.set))
     _check_agent(cls, spec, params)
     config = RunConfig(
         args.task, args.agent, params, args.variant, args.trials, args.reps, args.seed
     )
-
     sink, rerun_every, rerun_rep = _rerun_options(args, config.reps)
-    out = (
-        Path(args.out)
-        if args.out
-        else Path("runs") / f"{args.task}_{args.agent}_{time.strftime('%Y%m%d-%H%M%S')}"
-    )
-    if out.exists() and any(out.glob("rep-*.csv")):
-        raise UserError(f"output folder {out} already holds results; choose another --out")
-    factory = None if sink is None else _rerun_factory(sink, rerun_every)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f"cannot create output folder {out}: {exc.strerror}") from None
+    out = _out_folder(args, f"{args.task}_{args.agent}")
+    run = Run(config, out)
+    check_folder(out, run.fingerprint, run.configuration)
+    factory = None
+    if sink is not None and run.status(rerun_rep) == "finished":
+        print(f"lrsel run: repetition {rerun_rep} is finished: nothing to record", file=sys.stderr)
+    elif sink is not None:
+        factory = _rerun_factory(sink, rerun_every, args.force)
 
-    if args.workers is not None and args.workers < 1:
-        raise UserError("--workers must be at least 1")
-    summary = run_experiment(
-        config, out, args.workers, not args.quiet, observer_factory=factory, observer_rep=rerun_rep
-    )
-    lo, hi = summary["final_return_ci95"]
-    print(
-        f"final return {summary['final_return']:.1f} (95% CI {lo:.1f} .. {hi:.1f}), "
-        f"90% of learning after {summary['trials_to_90pct']} trials "
-        f"({summary['interaction_s_to_90pct']:.0f} s), "
-        f"success {100 * summary['final_success_rate']:.0f}%",
-        file=sys.stderr,
-    )
+    jobs = [Job(run, r, factory if r == rerun_rep else None) for r in range(config.reps)]
+    try:
+        outcome = JobRunner(args.workers, not args.quiet, desc=args.agent).run(jobs)
+    except RunStopped as stop:
+        return _stopped(args, out, stop)
+    summary = write_summary(run)
+    if "final_return" in summary:
+        lo, hi = summary["final_return_ci95"]
+        print(
+            f"final return {summary['final_return']:.1f} (95% CI {lo:.1f} .. {hi:.1f}), "
+            f"90% of learning after {summary['trials_to_90pct']} trials "
+            f"({summary['interaction_s_to_90pct']:.0f} s), "
+            f"success {100 * summary['final_success_rate']:.0f}%",
+            file=sys.stderr,
+        )
     print(out)
-    return 0
+    return _report_failures(args, outcome.failures, out / "summary.json")
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
@@ -145,11 +201,16 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 def cmd_mismatch(args: argparse.Namespace) -> int:
     from lrsel.agents import agent_class
+    from lrsel.jobs import RunStopped
     from lrsel.mismatch import EvalVariant, MismatchPlan, parse_scan, run_mismatch
     from lrsel.spec import load_spec
-    from lrsel.variants import resolve_variant
 
     spec = load_spec(args.task)
+    _at_least(1, reps=args.reps, trials=args.trials, eval_trials=args.eval_trials)
+    _at_least(1, workers=args.workers)
+    _at_least(0, seed=args.seed)
+    if args.reps < 2:
+        raise UserError("--reps must be at least 2 for confidence intervals")
     agents = [a.strip() for a in args.agent.split(",") if a.strip()]
     for name in agents:
         cls = agent_class(name)
@@ -157,30 +218,21 @@ def cmd_mismatch(args: argparse.Namespace) -> int:
     variants = [EvalVariant(v.strip()) for v in args.eval.split(",") if v.strip()]
     for scan in args.scan:
         variants += parse_scan(scan)
-    for v in variants:
-        resolve_variant(spec, v.name)
-    if min(args.reps, args.trials, args.eval_trials) < 1:
-        raise UserError("--reps, --trials and --eval-trials must be at least 1")
-    if args.reps < 2:
-        raise UserError("--reps must be at least 2 for confidence intervals")
-    out = (
-        Path(args.out)
-        if args.out
-        else Path("runs") / f"mismatch_{args.task}_{time.strftime('%Y%m%d-%H%M%S')}"
-    )
-    if (out / "mismatch.csv").exists():
-        raise UserError(f"output folder {out} already holds results; choose another --out")
-    out.mkdir(parents=True, exist_ok=True)
+    _check_variants(args.task, ["nominal", *(v.name for v in variants)])
+    out = _out_folder(args, f"mismatch_{args.task}")
     plan = MismatchPlan(
         args.task, agents, reps=args.reps, trials=args.trials, variants=variants,
         eval_trials=args.eval_trials, relearn=not args.no_relearn,
         relearn_scans=args.relearn_scans, seed=args.seed, workers=args.workers,
         overrides=_parse_sets(args.set),
     )  # fmt: skip
-    run_mismatch(plan, out, quiet=args.quiet)
+    try:
+        _, failures = run_mismatch(plan, out, quiet=args.quiet)
+    except RunStopped as stop:
+        return _stopped(args, out, stop)
     print((out / "mismatch.md").read_text(), file=sys.stderr)
     print(out)
-    return 0
+    return _report_failures(args, failures, out)
 
 
 def _add_run_options(p: argparse.ArgumentParser, default_out: str) -> None:
@@ -196,7 +248,11 @@ def _add_run_options(p: argparse.ArgumentParser, default_out: str) -> None:
         help="override an agent parameter (repeatable)",
     )  # fmt: skip
     p.add_argument("--workers", type=int, help="worker processes (default: all cores)")
-    p.add_argument("--out", help=f"output folder (default {default_out})")
+    p.add_argument(
+        "--out",
+        help=f"output folder (default {default_out}); the same command with the same --out "
+        "continues an interrupted run",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
@@ -226,6 +282,7 @@ def build_parser() -> argparse.ArgumentParser:
         "or a running one (default ADDR 127.0.0.1:9876)",
     )
     p.add_argument("--rerun-rep", type=int, help="repetition to record (default 0)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing --rerun FILE.rrd")
     p.add_argument(
         "--rerun-every",
         metavar="N|auto",
@@ -296,7 +353,9 @@ def _quiet_broken_pipe() -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
+    args.argv = argv
     try:
         code = args.func(args)
         sys.stdout.flush()
@@ -306,8 +365,12 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         print(f"lrsel {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # e.g. a full disk while writing a summary
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"lrsel {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
-        print("lrsel: interrupted; repetitions already written are complete", file=sys.stderr)
+        print(f"lrsel {args.command}: interrupted", file=sys.stderr)
         return 130
 
 

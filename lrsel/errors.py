@@ -1,4 +1,4 @@
-"""The error raised for bad user input (unknown names, malformed specs, bad values)."""
+"""The errors lrsel explains in one line: bad user input, and a repetition that failed."""
 
 
 class UserError(ValueError):
@@ -8,3 +8,8 @@ class UserError(ValueError):
 def unknown(kind: str, name: str, accepted) -> UserError:
     """``UserError`` for an unknown ``kind`` called ``name``, listing the accepted names."""
     return UserError(f"unknown {kind} {name!r}; accepted: {', '.join(sorted(accepted))}")
+
+
+class RepetitionFailed(RuntimeError):
+    """A repetition stopped: the physics became unstable or the agent produced a non-finite
+    value. The message is one line naming repetition, trial, step and the likely cause."""

@@ -1,20 +1,26 @@
-"""The experiment loop: repetitions of an agent learning a task over trials."""
+"""The experiment loop: repetitions of an agent learning a task over trials.
+
+``run_repetition`` runs one repetition in the calling process; ``lrsel.jobs`` runs many in
+worker processes and ``lrsel.runs`` keeps their folders (``run_experiment`` does both).
+"""
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from dm_control.rl.control import PhysicsError
 
 from lrsel.agents import agent_class
-from lrsel.analysis import AGGREGATE_COLUMNS, aggregate, learning_summary, read_repetitions
+from lrsel.errors import RepetitionFailed, UserError
 from lrsel.loading import load
-from lrsel.records import package_versions, write_csv, write_json
+from lrsel.records import package_versions
 from lrsel.spec import load_spec
-from lrsel.variants import describe_variant, resolve_variant
+from lrsel.variants import EFFECTS, describe_variant
 
 CSV_COLUMNS = ("trial", "return", "discounted_return", "steps", "terminated", "success", "wall_s")
 
@@ -32,9 +38,24 @@ class RunConfig:
     seed: int = 0
 
 
-def repetition_seeds(seed: int, reps: int) -> list[np.random.SeedSequence]:
-    """One independent ``SeedSequence`` per repetition, derived from the run's ``seed``."""
-    return np.random.SeedSequence(seed).spawn(reps)
+def repetition_seed(seed: int, rep: int) -> np.random.SeedSequence:
+    """Repetition ``rep``'s ``SeedSequence``: ``SeedSequence(seed).spawn(n)[rep]`` for every
+    n > rep, so a repetition's results do not depend on how many repetitions a run has."""
+    return np.random.SeedSequence(seed, spawn_key=(rep,))
+
+
+def new_agent(config: RunConfig, rep: int):
+    """The fresh agent of repetition ``rep``, seeded from its ``SeedSequence``."""
+    spec = load_spec(config.task)
+    agent_seq = repetition_seed(config.seed, rep).spawn(2)[1]
+    return agent_class(config.agent)(spec, config.params, np.random.default_rng(agent_seq))
+
+
+def trial_steps(time_limit: float, env) -> int:
+    """Control steps in one trial: dm_control ends a trial at the first step count k with
+    k >= time_limit / control_timestep, that is ⌈time_limit / control_timestep⌉ (computed
+    from the same floating-point numbers as dm_control, so the two always agree)."""
+    return math.ceil(time_limit / env.control_timestep())
 
 
 def trial_success(states: np.ndarray, spec, steps_held: int) -> bool:
@@ -91,16 +112,20 @@ def run_repetition(
     ``on_trial()`` is called after every trial (progress reporting); ``observer`` receives
     every trial's ``TrialRecord`` (step buffers are only kept when there is one). ``agent``
     runs a given agent (e.g. a trained one in greedy mode) instead of a new one.
+
+    An unstable physics step, a non-finite action or reward, or a numerical error inside the
+    agent raises ``RepetitionFailed``: one line naming repetition, trial, step and the
+    likely cause.
     """
     spec = load_spec(config.task)
-    env_seq, agent_seq = repetition_seeds(config.seed, config.reps)[rep].spawn(2)
+    env_seq = repetition_seed(config.seed, rep).spawn(2)[0]
     env = load(config.task, config.variant, seed=int(env_seq.generate_state(1)[0]))
     if agent is None:
-        agent = agent_class(config.agent)(spec, config.params, np.random.default_rng(agent_seq))
+        agent = new_agent(config, rep)
     gamma = spec.discount
     period = env.control_timestep()
     steps_held = int(round(spec.success.hold_time / period)) if spec.success else 0
-    max_steps = int(round(spec.time_limit / period))
+    max_steps = trial_steps(spec.time_limit, env)
     n, m = spec.state_dim, spec.action_dim
     states = np.empty((max_steps, n))
     if observer is not None:
@@ -111,19 +136,36 @@ def run_repetition(
         observer.start(config, rep, env, agent)
 
     rows = []
+    trial = k = 0
+    expected = set(nonfinite_parts(agent))  # infinite bounds, distances... on purpose
     try:
         for trial in range(config.trials):
             t0 = time.perf_counter()
+            k = 0
             ts = env.reset()
             s = ts.observation["state"]
             s0 = env.task.last_state.copy()
             agent.begin_trial(s)
             ret = disc_ret = 0.0
             discount = 1.0
-            k = 0
             while True:
                 a = agent.act(s)
-                ts = env.step(a)
+                if not np.isfinite(a).all():
+                    raise RepetitionFailed(
+                        failure_line(
+                            config, rep, trial, k, "agent", _nonfinite_action(a, agent, expected)
+                        )
+                    )
+                try:
+                    ts = env.step(a)
+                except PhysicsError as exc:
+                    what = _mujoco_warning(exc)
+                    raise RepetitionFailed(
+                        failure_line(config, rep, trial, k, "physics", what)
+                    ) from None
+                if not math.isfinite(ts.reward):
+                    what = f"the reward is {ts.reward} (the state is not finite)"
+                    raise RepetitionFailed(failure_line(config, rep, trial, k, "physics", what))
                 s_next = ts.observation["state"]
                 terminal = ts.last() and ts.discount == 0.0
                 agent.observe(s, a, ts.reward, s_next, terminal)
@@ -152,46 +194,69 @@ def run_repetition(
                 observer.end_trial(record, env, agent)
             if on_trial is not None:
                 on_trial()
+    except (RepetitionFailed, UserError):
+        raise
+    except (ArithmeticError, ValueError) as exc:  # numpy.linalg.LinAlgError is a ValueError
+        what = f"the agent failed ({type(exc).__name__}: {exc})"
+        raise RepetitionFailed(failure_line(config, rep, trial, k, "agent", what)) from exc
     finally:
         if observer is not None:
             observer.close()
     return rows
 
 
-_progress_queue = None
+def _mujoco_warning(exc: PhysicsError) -> str:
+    reason = str(exc).replace("Physics state is invalid. Warning(s) raised: ", "")
+    return f"the physics became unstable (MuJoCo {reason})"
 
 
-def _init_worker(queue) -> None:
-    global _progress_queue
-    _progress_queue = queue
+def _nonfinite_action(a, agent, nonfinite_at_start: set[str]) -> str:
+    where = [p for p in nonfinite_parts(agent) if p not in nonfinite_at_start]
+    inside = f"; non-finite now: {', '.join(where[:3])}" if where else ""
+    return f"the agent's action is {np.asarray(a).tolist()}{inside}"
 
 
-def _worker(config: RunConfig, rep: int, observer_factory=None) -> tuple[int, list[tuple], dict]:
-    record = run_config_record(config, rep)
-    queue = _progress_queue
-    observer = None if observer_factory is None else observer_factory()
-    on_trial = None if queue is None else lambda: queue.put(1)
-    rows = run_repetition(config, rep, on_trial=on_trial, observer=observer)
-    return rep, rows, record
+def nonfinite_parts(obj, prefix: str = "", depth: int = 3) -> list[str]:
+    """Dotted names of the float arrays inside an agent (and its critic, model, ...: objects
+    of lrsel classes, ``depth`` levels down) that hold NaN or ±inf."""
+    found = []
+    for name, value in vars(obj).items():
+        path = f"{prefix}{name}"
+        if isinstance(value, np.ndarray) and value.dtype.kind == "f":
+            if not np.isfinite(value).all():
+                found.append(path)
+        elif (
+            depth > 0 and hasattr(value, "__dict__") and type(value).__module__.startswith("lrsel")
+        ):
+            found += nonfinite_parts(value, f"{path}.", depth - 1)
+    return found
 
 
-# Repetitions always run in worker processes with single-threaded BLAS, so that a result does
-# not depend on the number of workers (threaded BLAS may round differently).
-_WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-
-
-def worker_pool(workers: int | None, jobs: int, queue=None):
-    """A spawn-context process pool of ``workers`` (default: all cores, at most ``jobs``)
-    whose workers start with single-threaded BLAS; ``queue`` reaches them for progress."""
-    import multiprocessing as mp
-    import os
-    from concurrent.futures import ProcessPoolExecutor
-
-    workers = max(1, min(workers or os.cpu_count() or 1, jobs))
-    os.environ.update(_WORKER_ENV)
-    return ProcessPoolExecutor(
-        workers, mp_context=mp.get_context("spawn"), initializer=_init_worker, initargs=(queue,)
+def failure_line(config: RunConfig, rep: int, trial: int, step: int, source: str, what: str):
+    """``repetition R, trial T, step K: WHAT; likely cause: ...``. For ``source`` "physics"
+    the suspects are the variant's effects, then the agent parameters changed from their
+    defaults; for "agent" the changed parameters, else the effects."""
+    spec = load_spec(config.task)
+    effects = describe_variant(spec, config.variant)["effects"]
+    named_effects = [f"effect {k}={v} ({EFFECTS[k].description})" for k, v in effects.items()]
+    cls = agent_class(config.agent)
+    defaults = cls.resolve_params(spec)
+    named_params = [
+        f"--set {k}={_text(v)} ({cls.params[k].doc})"
+        for k, v in config.params.items()
+        if k in cls.params and v != defaults.get(k)
+    ]
+    suspects = named_effects + named_params if source == "physics" else named_params
+    suspects = suspects or named_effects
+    cause = "; ".join(suspects) or (
+        f"nothing is changed from the nominal {config.task} and the agent's defaults "
+        "(please report it)"
     )
+    return f"repetition {rep}, trial {trial}, step {step}: {what}; likely cause: {cause}"
+
+
+def _text(value) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
 
 
 def run_experiment(
@@ -202,59 +267,24 @@ def run_experiment(
     observer_factory=None,
     observer_rep: int = 0,
 ) -> dict[str, Any]:
-    """Run all repetitions in ``workers`` processes (default: all cores), writing each
-    repetition's CSV and JSON as soon as it finishes, then ``aggregate.csv`` and
-    ``summary.json``. Returns the summary.
+    """Run (or continue) all repetitions of ``config`` in ``out`` on worker processes
+    (default: all cores) with ``lrsel.jobs``, then write ``aggregate.csv`` and
+    ``summary.json``; return the summary (``failed_repetitions`` lists failures).
 
     ``observer_factory``, a picklable callable without arguments (e.g. a ``functools.partial``
     of a class), builds a ``RunObserver`` inside the worker of repetition ``observer_rep``
-    only (e.g. the rerun stream); the other repetitions run without one."""
-    import multiprocessing as mp
-    from concurrent.futures import FIRST_COMPLETED, wait
+    only (e.g. the rerun stream). Raises ``lrsel.jobs.Interrupted`` on SIGINT/SIGTERM, with
+    the finished repetitions kept; running it again continues."""
+    from lrsel.jobs import Job, JobRunner
+    from lrsel.runs import Run, write_summary
 
-    queue = mp.get_context("spawn").Queue() if progress else None
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=config.trials * config.reps, unit="trial", desc=config.agent)
-    with worker_pool(workers, config.reps, queue) as pool:
-        pending = {
-            pool.submit(_worker, config, rep, observer_factory if rep == observer_rep else None)
-            for rep in range(config.reps)
-        }
-        while pending:
-            done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
-            if bar is not None:
-                while not queue.empty():
-                    bar.update(queue.get_nowait())
-            for future in done:
-                rep, rows, record = future.result()
-                write_repetition(out, config, rep, rows, record)
-    if bar is not None:
-        bar.close()
-    return write_summary(out, config)
-
-
-def write_summary(out: Path, config: RunConfig) -> dict[str, Any]:
-    """Aggregate the run's repetitions into ``aggregate.csv`` and ``summary.json``."""
-    spec = load_spec(config.task)
-    options = resolve_variant(spec, config.variant).env_options
-    period = options.get("control_period", spec.control_period)
-    reps = read_repetitions(out)
-    write_csv(out / "aggregate.csv", AGGREGATE_COLUMNS, aggregate(reps, period))
-    summary = {
-        "task": config.task,
-        "variant": config.variant,
-        "agent": config.agent,
-        "params": config.params,
-        "seed": config.seed,
-        "control_period_s": period,
-        **learning_summary(reps, period),
-        **normalised_summary(reps, config),
-    }
-    write_json(out / "summary.json", summary)
-    return summary
+    run = Run(config, Path(out))
+    jobs = [
+        Job(run, rep, observer_factory if rep == observer_rep else None)
+        for rep in range(config.reps)
+    ]
+    outcome = JobRunner(workers, progress, desc=config.agent).run(jobs)
+    return write_summary(run, outcome.failures)
 
 
 def normalised_returns(returns: np.ndarray, ref: dict) -> np.ndarray:
@@ -296,14 +326,7 @@ def run_config_record(config: RunConfig, rep: int) -> dict[str, Any]:
         "reps": config.reps,
         "rep": rep,
         "seed": config.seed,
-        "seed_derivation": "SeedSequence(seed).spawn(reps)[rep].spawn(2) -> (environment, agent)",
+        "seed_derivation": "SeedSequence(seed, spawn_key=(rep,)).spawn(2) -> (environment, agent)",
         "versions": package_versions(),
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
-
-
-def write_repetition(
-    out: Path, config: RunConfig, rep: int, rows: list[tuple], record: dict
-) -> None:
-    write_csv(out / f"rep-{rep:03d}.csv", CSV_COLUMNS, rows)
-    write_json(out / f"rep-{rep:03d}.json", record)

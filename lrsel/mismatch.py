@@ -12,14 +12,19 @@ Two thesis-style comparisons per agent (sections 4-2-5, 6-7-1, 7-2, 8-2):
 Scans (``friction=1x,2x,4x``) add one variant per value (transfer only, unless
 ``relearn_scans``: relearning costs a full learning run per value), and a plot of return
 against the effect's magnitude, one line per agent, with 95 % bands.
+
+Every learning and evaluation repetition is one job of one ``lrsel.jobs`` runner, all in one
+pool; each configuration has its own folder (``AGENT/train``, ``AGENT/transfer/VARIANT``,
+``AGENT/relearn/VARIANT``, see ``lrsel.runs``) and the protocol's own ``run.json`` records
+the plan, so running the same command again continues an interrupted protocol.
 """
 
 from __future__ import annotations
 
 import math
 import re
-from concurrent.futures import as_completed
-from dataclasses import dataclass, field
+import zlib
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -27,17 +32,10 @@ import numpy as np
 from lrsel.agents import agent_class
 from lrsel.analysis import mean_ci
 from lrsel.errors import UserError
-from lrsel.experiment import (
-    RunConfig,
-    RunObserver,
-    run_config_record,
-    run_experiment,
-    run_repetition,
-    worker_pool,
-    write_repetition,
-    write_summary,
-)
+from lrsel.experiment import RunConfig
+from lrsel.jobs import Job, JobRunner
 from lrsel.records import atomic_write_text, write_csv
+from lrsel.runs import Run, check_folder, claim_folder, digest, mean_returns, write_summary
 from lrsel.spec import load_spec
 from lrsel.variants import resolve_variant
 
@@ -95,100 +93,141 @@ def parse_scan(text: str) -> list[EvalVariant]:
     ]
 
 
-class _SaveAgentAtEnd(RunObserver):
-    def __init__(self, path: Path, last_trial: int) -> None:
-        self.path, self.last_trial = path, last_trial
-
-    def end_trial(self, record, env, agent) -> None:
-        if record.trial == self.last_trial:
-            agent.save(self.path)
+def evaluation_seed(seed: int, variant: str) -> int:
+    """The seed of the greedy evaluations on ``variant``: derived from the run seed and the
+    variant's name, so it does not depend on which other variants are evaluated."""
+    seq = np.random.SeedSequence([seed, zlib.crc32(variant.encode())])
+    return int(seq.generate_state(1)[0])
 
 
-def _train(config: RunConfig, rep: int, agent_path: Path) -> tuple[int, list, dict]:
-    record = run_config_record(config, rep)
-    rows = run_repetition(config, rep, observer=_SaveAgentAtEnd(agent_path, config.trials - 1))
-    return rep, rows, record
+@dataclass
+class AgentRuns:
+    """The runs of one agent: learning on the nominal model, evaluations, relearning."""
+
+    train: Run
+    transfer: dict[str, Run]
+    relearn: dict[str, Run]
 
 
-def _evaluate(config: RunConfig, rep: int, agent_path: Path) -> tuple[int, str, float]:
-    """Mean greedy return of a trained agent over ``config.trials`` trials."""
-    agent = agent_class(config.agent).load(agent_path)
-    agent.greedy = True
-    rows = run_repetition(config, rep, agent=agent)
-    return rep, config.variant, float(np.mean([r[1] for r in rows]))
-
-
-def _progress(futures, desc: str, quiet: bool):
-    if quiet:
-        return as_completed(futures)
-    from tqdm import tqdm
-
-    return tqdm(as_completed(futures), total=len(futures), desc=desc, unit="job", leave=False)
-
-
-def run_mismatch(plan: MismatchPlan, out: Path, quiet: bool = False) -> list[dict]:
-    """Run the protocol and write ``mismatch.csv``, ``mismatch.md`` and scan plots."""
+def plan_runs(plan: MismatchPlan, out: Path) -> dict[str, AgentRuns]:
+    """Every configuration of the protocol and its folder, per agent."""
     spec = load_spec(plan.task)
-    variants = [EvalVariant("nominal")] + [v for v in plan.variants if v.name != "nominal"]
-    for v in variants:
-        resolve_variant(spec, v.name)  # validate everything before any work
-    rows = []
+    variants = plan_variants(plan)
+    runs = {}
     for agent in plan.agents:
         params = agent_class(agent).resolve_params(spec, plan.overrides)
-        train_dir = out / agent / "train"
-        train_dir.mkdir(parents=True, exist_ok=True)
-        config = RunConfig(plan.task, agent, params, "nominal", plan.trials, plan.reps, plan.seed)
-        paths = [train_dir / f"rep-{r:03d}.agent" for r in range(plan.reps)]
-        with worker_pool(plan.workers, plan.reps) as pool:
-            futures = [pool.submit(_train, config, r, paths[r]) for r in range(plan.reps)]
-            for f in _progress(futures, f"{agent}: learn nominal", quiet):
-                rep, trial_rows, record = f.result()
-                write_repetition(train_dir, config, rep, trial_rows, record)
-        nominal_summary = write_summary(train_dir, config)
-
-        transfer: dict[str, np.ndarray] = {v.name: np.empty(plan.reps) for v in variants}
-        with worker_pool(plan.workers, plan.reps * len(variants)) as pool:
-            futures = []
-            for i, v in enumerate(variants):
-                for r in range(plan.reps):
-                    seed = int(np.random.SeedSequence([plan.seed, i, r]).generate_state(1)[0])
-                    ev = RunConfig(
-                        plan.task, agent, params, v.name, plan.eval_trials, plan.reps, seed
-                    )
-                    futures.append(pool.submit(_evaluate, ev, r, paths[r]))
-            for f in _progress(futures, f"{agent}: transfer", quiet):
-                rep, name, value = f.result()
-                transfer[name][rep] = value
-        nominal_transfer = transfer["nominal"].mean()
-
+        learn = {
+            v.name: RunConfig(plan.task, agent, params, v.name, plan.trials, plan.reps, plan.seed)
+            for v in variants
+        }
+        train = Run(learn["nominal"], out / agent / "train", "learn-save-agent")
+        transfer = {}
         for v in variants:
-            mean, lo, hi = (x.item() for x in mean_ci(transfer[v.name][:, None]))
+            seed = evaluation_seed(plan.seed, v.name)
+            config = replace(learn[v.name], trials=plan.eval_trials, seed=seed)
+            transfer[v.name] = Run(
+                config, out / agent / "transfer" / _slug(v.name), "evaluate", train
+            )
+        relearn = {
+            v.name: Run(learn[v.name], out / agent / "relearn" / _slug(v.name))
+            for v in variants
+            if v.name != "nominal" and relearns(plan, v)
+        }
+        runs[agent] = AgentRuns(train, transfer, relearn)
+    return runs
+
+
+def plan_variants(plan: MismatchPlan) -> list[EvalVariant]:
+    """Nominal first, then the plan's variants; ``UserError`` for two with one folder."""
+    variants = [EvalVariant("nominal")] + [v for v in plan.variants if v.name != "nominal"]
+    slugs: dict[str, str] = {}
+    for v in variants:
+        other = slugs.setdefault(_slug(v.name), v.name)
+        if other != v.name:
+            raise UserError(
+                f"variants {other!r} and {v.name!r} would share a folder; name one otherwise"
+            )
+    return variants
+
+
+def relearns(plan: MismatchPlan, v: EvalVariant) -> bool:
+    chosen = plan.relearn_only is None or v.name in plan.relearn_only or v.name == "nominal"
+    return plan.relearn and chosen and (plan.relearn_scans or not v.effect)
+
+
+def plan_record(plan: MismatchPlan) -> dict:
+    """The protocol's configuration (``run.json``): the plan without repetitions and workers."""
+    record = asdict(plan)
+    for key in ("reps", "workers"):
+        record.pop(key)
+    record["variants"] = [v.name for v in plan.variants]  # the names define them
+    return {"kind": "mismatch", **record}
+
+
+def run_mismatch(
+    plan: MismatchPlan, out: Path, quiet: bool = False
+) -> tuple[list[dict], dict[tuple[str, int], str]]:
+    """Run (or continue) the protocol and write ``mismatch.csv``, ``mismatch.md`` and scan
+    plots; return the table rows and the failed repetitions (folder, rep → reason). Raises
+    ``lrsel.jobs.RunStopped`` when interrupted (finished repetitions are kept)."""
+    spec = load_spec(plan.task)
+    variants = plan_variants(plan)
+    for v in variants:
+        resolve_variant(spec, v.name)  # validate everything before any work
+    runs = plan_runs(plan, out)
+    jobs = []
+    for agent_runs in runs.values():
+        for run in (agent_runs.train, *agent_runs.relearn.values(), *agent_runs.transfer.values()):
+            jobs += [Job(run, r) for r in range(plan.reps)]
+    record = plan_record(plan)
+    check_folder(out, digest(record), record)
+    JobRunner.check(jobs)
+    claim_folder(out, digest(record), record)
+    outcome = JobRunner(plan.workers, not quiet, desc="mismatch").run(jobs)
+
+    rows = []
+    for agent, agent_runs in runs.items():
+        nominal_summary = write_summary(agent_runs.train)
+        transfer = {name: mean_returns(run) for name, run in agent_runs.transfer.items()}
+        nominal_transfer = _mean(transfer["nominal"])
+        for v in variants:
+            mean, lo, hi = _mean_ci(transfer[v.name])
             row = {
                 "agent": agent, "variant": v.name, "effect": v.effect, "magnitude": v.magnitude,
                 "transfer_mean": mean, "transfer_ci95_low": lo, "transfer_ci95_high": hi,
                 "transfer_ratio": mean / nominal_transfer,
             }  # fmt: skip
-            chosen = plan.relearn_only is None or v.name in plan.relearn_only or v.name == "nominal"
-            if plan.relearn and chosen and (plan.relearn_scans or not v.effect):
+            if v.name == "nominal" and relearns(plan, v):
                 summary = nominal_summary
-                if v.name != "nominal":
-                    relearn_dir = out / agent / "relearn" / _slug(v.name)
-                    relearn_dir.mkdir(parents=True, exist_ok=True)
-                    cfg = RunConfig(
-                        plan.task, agent, params, v.name, plan.trials, plan.reps, plan.seed
-                    )
-                    summary = run_experiment(cfg, relearn_dir, plan.workers, progress=not quiet)
-                lo, hi = summary["final_return_ci95"]
+            elif v.name in agent_runs.relearn:
+                summary = write_summary(agent_runs.relearn[v.name])
+            else:
+                summary = None
+            if summary is not None:
+                final = summary.get("final_return", math.nan)
+                lo, hi = summary.get("final_return_ci95", (math.nan, math.nan))
                 row |= {
-                    "relearn_final": summary["final_return"], "relearn_ci95_low": lo,
-                    "relearn_ci95_high": hi,
-                    "relearn_ratio": summary["final_return"] / nominal_summary["final_return"],
-                    "relearn_interaction_s_to_90pct": summary["interaction_s_to_90pct"],
+                    "relearn_final": final, "relearn_ci95_low": lo, "relearn_ci95_high": hi,
+                    "relearn_ratio": final / nominal_summary.get("final_return", math.nan),
+                    "relearn_interaction_s_to_90pct":
+                        summary.get("interaction_s_to_90pct", math.nan),
                 }  # fmt: skip
             rows.append(row)
     write_tables(rows, out, plan)
     plot_scans(rows, out)
-    return rows
+    return rows, outcome.failures
+
+
+def _mean(x: np.ndarray) -> float:
+    return float(x.mean()) if len(x) else math.nan
+
+
+def _mean_ci(x: np.ndarray) -> tuple[float, float, float]:
+    """Mean of the repetitions' values and its 95 % interval (NaN without values)."""
+    if not len(x):
+        return math.nan, math.nan, math.nan
+    mean, lo, hi = mean_ci(x[:, None])
+    return mean.item(), lo.item(), hi.item()
 
 
 def _slug(name: str) -> str:

@@ -10,23 +10,45 @@ import numpy as np
 
 from lrsel.analysis import mean_ci, read_repetitions
 from lrsel.errors import UserError
+from lrsel.records import check_writable
 
 
-def _run_label(run_dir: Path) -> tuple[str, float]:
-    summary = run_dir / "summary.json"
-    if summary.is_file():
-        s = json.loads(summary.read_text())
+def _summary(run_dir: Path) -> dict | None:
+    """The run's ``summary.json`` (None if it has none); ``UserError`` if it is damaged."""
+    path = run_dir / "summary.json"
+    if not path.is_file():
+        return None
+    try:
+        summary = json.loads(path.read_text())
+        missing = [k for k in ("task", "variant", "agent", "control_period_s") if k not in summary]
+    except (OSError, ValueError, TypeError) as exc:
+        raise UserError(f"{path} is damaged ({type(exc).__name__}: {exc})") from None
+    if missing:
+        raise UserError(f"{path} is damaged (no {', '.join(missing)})")
+    return summary
+
+
+def _run_label(run_dir: Path, summary: dict | None) -> tuple[str, float]:
+    if summary is not None:
+        s = summary
         label = f"{s['agent']} ({s['variant']})" if s["variant"] != "nominal" else s["agent"]
         return label, float(s["control_period_s"])
-    config = json.loads(next(run_dir.glob("rep-*.json")).read_text())
-    return config["agent"]["name"], float(config["task"]["control_period"])
+    path = next(run_dir.glob("rep-*.json"), None)
+    try:
+        config = json.loads(path.read_text())
+        return config["agent"]["name"], float(config["task"]["control_period"])
+    except (AttributeError, OSError, ValueError, KeyError, TypeError) as exc:
+        raise UserError(f"{run_dir}: no readable summary.json or rep-*.json ({exc})") from None
 
 
-def _reference(run_dir: Path) -> dict | None:
-    from lrsel.reference.compute import cached_reference
-
-    summary = json.loads((run_dir / "summary.json").read_text())
-    return cached_reference(summary["task"], summary["variant"])
+def _repetitions(run_dir: Path, summary: dict | None) -> dict[str, np.ndarray]:
+    """The repetitions the run's summary aggregated (all ``rep-*.csv`` without one)."""
+    reps = None if summary is None else summary.get("repetitions")
+    if reps is not None and not (isinstance(reps, list) and all(type(r) is int for r in reps)):
+        raise UserError(f"{run_dir / 'summary.json'} is damaged (repetitions: {reps!r})")
+    if reps == []:
+        raise UserError(f"{run_dir} has no finished repetition (see its summary.json)")
+    return read_repetitions(run_dir, reps, None if summary is None else summary.get("trials"))
 
 
 def plot_runs(
@@ -43,9 +65,12 @@ def plot_runs(
     the zero policy are drawn as reference lines; ``normalised`` plots the score
     (R − R_zero)/(R_opt − R_zero) instead of the return (it needs the reference).
     """
+    out = Path(out)
+    check_writable(out.parent)
     import matplotlib
 
     from lrsel.experiment import normalised_returns
+    from lrsel.reference.compute import cached_reference
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -53,13 +78,14 @@ def plot_runs(
     fig, ax = plt.subplots(figsize=(7, 4.2))
     first_time = None
     for i, run_dir in enumerate(map(Path, run_dirs)):
-        reps = read_repetitions(run_dir)
-        label, period = _run_label(run_dir)
+        summary = _summary(run_dir)
+        reps = _repetitions(run_dir, summary)
+        label, period = _run_label(run_dir, summary)
         if labels:
             label = labels[i]
         trials = reps["trial"][0] + 1
         values = reps["return"]
-        ref = _reference(run_dir) if (run_dir / "summary.json").is_file() else None
+        ref = None if summary is None else cached_reference(summary["task"], summary["variant"])
         if normalised:
             if ref is None:
                 raise UserError(
@@ -92,10 +118,14 @@ def plot_runs(
         )
         top.set_xlabel("interaction time (min)")
     fig.tight_layout()
-    out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    tmp.replace(out)
+    try:
+        fig.savefig(tmp, dpi=120)
+        tmp.replace(out)
+    except (OSError, ValueError) as exc:
+        tmp.unlink(missing_ok=True)
+        raise UserError(f"cannot write the figure {out}: {exc}") from None
+    finally:
+        plt.close(fig)
     return out

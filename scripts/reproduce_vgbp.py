@@ -1,6 +1,7 @@
 """Reproduce the VGBP results of thesis chapters 6 and 7 and write docs/results/vgbp.md.
 
-Runs (resumable: a study whose summary.json exists is not run again):
+Runs (resumable: a study whose summary.json exists is not run again, an interrupted one
+continues with its finished repetitions):
   pendulum: VGBP-LSTD, VGBP-LLR, VGBP-TD (200 trials, Figure 6-2);
             the A0 = qI study, q in 1e-3 .. 10 (Figure 7-2);
             the lambda study, lambda in {0, 0.3, 0.6, 0.85} (Figures 7-3, 7-4);
@@ -67,9 +68,9 @@ def run_study(study: Study, root: Path, workers: int | None, seed: int) -> dict:
         data = json.loads(summary.read_text())
         if data["reps"] == reps and data["trials"] == study.trials:
             return data
-    out.mkdir(parents=True, exist_ok=True)
-    for old in out.glob("rep-*"):
-        old.unlink()
+    if not (out / "run.json").is_file():  # written before runs could be continued
+        for old in out.glob("rep-*"):
+            old.unlink()
     spec = load_spec(study.task)
     params = agent_class(study.agent).resolve_params(spec, study.overrides)
     config = RunConfig(study.task, study.agent, params, "nominal", study.trials, reps, seed)

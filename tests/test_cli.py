@@ -89,13 +89,14 @@ def test_run_writes_resolved_configuration(tmp_path):
     assert float(rows[0]["return"]) == pytest.approx(-200 * 250.0)
 
 
-def test_refuses_to_overwrite_results(tmp_path):
+def test_rerunning_a_finished_run_rewrites_no_repetition(tmp_path):
     args = ("run", "pendulum-swingup", "--agent", "zero", "--trials", "1", "--out", "r", "--quiet")
     assert lrsel(*args, cwd=tmp_path).returncode == 0
-    before = (tmp_path / "r" / "rep-000.csv").read_text()
+    files = sorted((tmp_path / "r").glob("rep-*")) + [tmp_path / "r" / "run.json"]
+    before = {f: (f.read_bytes(), f.stat().st_mtime_ns) for f in files}
     again = lrsel(*args, cwd=tmp_path)
-    assert again.returncode == 2 and "already holds results" in again.stderr
-    assert (tmp_path / "r" / "rep-000.csv").read_text() == before
+    assert again.returncode == 0 and "nothing to run" in again.stderr
+    assert {f: (f.read_bytes(), f.stat().st_mtime_ns) for f in files} == before
 
 
 @pytest.mark.parametrize(

@@ -11,6 +11,7 @@ import pytest
 import lrsel
 from lrsel.agents import agent_class
 from lrsel.errors import UserError
+from lrsel.experiment import CSV_COLUMNS
 from lrsel.loading import compile_model
 from lrsel.spec import load_spec
 from lrsel.variants import resolve_variant
@@ -175,23 +176,28 @@ def test_setup_variants_exist_with_descriptions():
 
 def test_transfer_evaluation_does_not_change_the_agent(tmp_path):
     from lrsel.experiment import RunConfig, run_repetition
-    from lrsel.mismatch import _evaluate
+    from lrsel.jobs import Job, execute
+    from lrsel.runs import Run
 
     spec = load_spec(PEND)
     params = agent_class("vgbp-lstd").resolve_params(spec)
     agent = agent_class("vgbp-lstd")(spec, params, np.random.default_rng(0))
-    run_repetition(RunConfig(PEND, "vgbp-lstd", params, trials=3), 0, agent=agent)
+    train = RunConfig(PEND, "vgbp-lstd", params, trials=3)
+    run_repetition(train, 0, agent=agent)
     agent.save(tmp_path / "a.agent")
     before = (tmp_path / "a.agent").read_bytes()
     theta = agent.critic.theta.copy()
     ev = RunConfig(PEND, "vgbp-lstd", params, "setup", trials=2, seed=4)
-    r1 = _evaluate(ev, 0, tmp_path / "a.agent")
-    r2 = _evaluate(ev, 0, tmp_path / "a.agent")
-    assert r1 == r2  # greedy and same seed: the same evaluation
+    trained = Run(train, tmp_path / "train", "learn-save-agent")
+    job = Job(Run(ev, tmp_path / "eval", "evaluate", trained), 0)
+    r1, r2 = execute(job, before).rows, execute(job, before).rows
+    wall = CSV_COLUMNS.index("wall_s")
+    assert [r[:wall] for r in r1] == [r[:wall] for r in r2]  # greedy, same seed: the same
     assert (tmp_path / "a.agent").read_bytes() == before
     loaded = agent_class("vgbp-lstd").load(tmp_path / "a.agent")
     loaded.greedy = True
-    run_repetition(ev, 0, agent=loaded)
+    rows = run_repetition(ev, 0, agent=loaded)
+    assert [r[:wall] for r in rows] == [r[:wall] for r in r1]
     assert np.array_equal(loaded.critic.theta, theta)
     assert len(loaded.model) == len(agent.model)
 

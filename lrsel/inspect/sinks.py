@@ -2,9 +2,10 @@
 
 ``parse_sink`` turns the option into a ``Sink`` (a ``UserError`` for a malformed one);
 ``prepare_sink`` runs in the main process before the run starts: it checks that a file can be
-written, starts a viewer for ``spawn`` (refusing in one line when there is no display), and
-probes a ``connect`` address, returning ``None`` with a warning when nothing listens there (the
-run then goes ahead without streaming). Only ``prepare_sink`` of a ``spawn`` imports rerun.
+written (an existing one only with ``force``), starts a viewer for ``spawn`` (refusing in one
+line when there is no display), and probes a ``connect`` address, returning ``None`` with a
+warning when nothing listens there (the run then goes ahead without streaming). Only
+``prepare_sink`` of a ``spawn`` imports rerun.
 """
 
 from __future__ import annotations
@@ -132,9 +133,12 @@ def _spawn(url: str, wait_s: float = 15.0) -> None:
             time.sleep(0.2)
 
 
-def prepare_sink(sink: Sink) -> Sink | None:
-    """Check ``sink`` before a run (see the module docstring); ``None``: stream nowhere."""
+def prepare_sink(sink: Sink, force: bool = False) -> Sink | None:
+    """Check ``sink`` before a run (see the module docstring); ``None``: stream nowhere.
+    An existing recording file is only overwritten with ``force``."""
     if sink.kind == "file":
+        if Path(sink.target).is_file() and not force:
+            raise UserError(f"--rerun {sink.target} exists; add --force to overwrite it")
         _check_writable(Path(sink.target))
         return sink
     if sink.kind == "spawn":

@@ -1,0 +1,277 @@
+"""Run folders: one configuration per folder, its repetitions, and what a rerun continues.
+
+A ``Run`` is one configuration (``RunConfig`` and what its repetitions do, ``kind``) and the
+folder its repetitions are written to:
+
+* ``run.json`` records the configuration in full and its fingerprint, a sha256 of what
+  determines the results: the kind, the task (without descriptions and other variants), the
+  compiled variant model, the resolved variant effects, the agent and its parameters, the
+  trials, the seed and, for evaluations, the fingerprint of the trained run. Not in it: the
+  number of repetitions (repetition r's seeds do not depend on it, so ``--reps`` may grow or
+  shrink), ``--workers``, package versions (recorded beside it);
+* repetition r writes ``rep-RRR.agent`` (kind ``learn-save-agent``), ``rep-RRR.csv`` and
+  last ``rep-RRR.json``, its record with the fingerprint. A repetition is *finished* when
+  its JSON carries the folder's fingerprint, its CSV has one row per trial and its agent
+  file exists; a failed one leaves ``rep-RRR.failed.json`` with the reason instead.
+
+``check_folder`` refuses a folder that holds another configuration (one line naming what
+differs) before anything is created; finished repetitions are never rewritten; only
+finished repetitions r < ``reps`` are aggregated, so a file of another configuration never
+is.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import time
+from dataclasses import dataclass
+from functools import cache, cached_property
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from lrsel.analysis import AGGREGATE_COLUMNS, aggregate, learning_summary, read_repetitions
+from lrsel.errors import UserError
+from lrsel.experiment import CSV_COLUMNS, RunConfig, normalised_summary
+from lrsel.records import (
+    atomic_write_bytes,
+    check_writable,
+    package_versions,
+    write_csv,
+    write_json,
+)
+from lrsel.spec import load_spec
+from lrsel.variants import describe_variant, resolve_variant
+
+KINDS = {
+    "learn": "learn from scratch",
+    "learn-save-agent": "learn from scratch and keep the learned agent (rep-RRR.agent)",
+    "evaluate": "evaluate the agents of a trained run greedily (no exploration, no learning)",
+}
+RECORD = "run.json"
+
+
+def digest(data: Any) -> str:
+    """sha256 (16 hex digits) of ``data`` as canonical JSON."""
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@cache
+def model_sha256(task: str, variant: str) -> str:
+    """sha256 of the MJCF of ``task`` with the model edits of ``variant``."""
+    spec = load_spec(task)
+    model = mujoco.MjSpec.from_file(str(spec.model))
+    resolve_variant(spec, variant).edit(model)
+    return hashlib.sha256(model.to_xml().encode()).hexdigest()
+
+
+def _plain(data: Any) -> Any:
+    """``data`` as it reads back from JSON (tuples become lists, ...)."""
+    return json.loads(json.dumps(data, default=str))
+
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    """One configuration and the folder its repetitions go to (see the module docstring).
+    ``trained``: for kind ``evaluate``, the ``learn-save-agent`` run whose agents are used."""
+
+    config: RunConfig
+    out: Path
+    kind: str = "learn"
+    trained: Run | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f"unknown run kind {self.kind!r}; accepted: {', '.join(KINDS)}")
+        if (self.kind == "evaluate") != (self.trained is not None):
+            raise ValueError("an evaluate run, and only one, needs the trained run")
+        if self.trained is not None and self.trained.kind != "learn-save-agent":
+            raise ValueError("the trained run of an evaluation must keep its agents")
+
+    @cached_property
+    def configuration(self) -> dict[str, Any]:
+        """What determines this run's results, as JSON-ready data."""
+        c = self.config
+        spec = load_spec(c.task)
+        resolved = resolve_variant(spec, c.variant)
+        model = mujoco.MjSpec.from_file(str(spec.model))
+        resolved.edit(model)
+        task = {
+            k: v
+            for k, v in spec.to_dict().items()
+            if k not in ("description", "source", "variants")
+        }
+        record = {
+            "kind": self.kind,
+            "task": task,
+            "model_sha256": model_sha256(c.task, c.variant),
+            "variant": {
+                "name": c.variant,
+                "effects": describe_variant(spec, c.variant)["resolved"],
+            },
+            "agent": {"name": c.agent, "params": c.params},
+            "trials": c.trials,
+            "seed": c.seed,
+        }
+        if self.trained is not None:
+            record["trained"] = self.trained.fingerprint
+        return _plain(record)
+
+    @cached_property
+    def fingerprint(self) -> str:
+        return digest(self.configuration)
+
+    def path(self, rep: int, suffix: str) -> Path:
+        """``out/rep-RRR{suffix}`` (suffix ``.csv``, ``.json``, ``.agent``, ``.failed.json``)."""
+        return self.out / f"rep-{rep:03d}{suffix}"
+
+    def status(self, rep: int) -> str:
+        """``finished``, ``missing``, or ``stale`` (files of another configuration or damaged:
+        the repetition runs again and replaces them)."""
+        try:
+            record = json.loads(self.path(rep, ".json").read_text())
+        except FileNotFoundError:
+            return "missing"
+        except (OSError, ValueError):
+            return "stale"
+        if not isinstance(record, dict) or record.get("fingerprint") != self.fingerprint:
+            return "stale"
+        try:
+            with open(self.path(rep, ".csv")) as f:
+                rows = sum(1 for _ in f) - 1
+        except OSError:
+            return "stale"
+        if rows != self.config.trials:
+            return "stale"
+        if self.kind == "learn-save-agent" and not self.path(rep, ".agent").is_file():
+            return "stale"
+        return "finished"
+
+    def finished_reps(self) -> list[int]:
+        """The finished repetitions r < ``config.reps``: the ones that are aggregated."""
+        return [r for r in range(self.config.reps) if self.status(r) == "finished"]
+
+    def failures(self) -> dict[int, str]:
+        """Repetitions r < ``config.reps`` that are not finished and failed, with the reason."""
+        out = {}
+        for r in range(self.config.reps):
+            path = self.path(r, ".failed.json")
+            if path.is_file() and self.status(r) != "finished":
+                try:
+                    record = json.loads(path.read_text())
+                except (OSError, ValueError):
+                    continue
+                if record.get("fingerprint") == self.fingerprint:
+                    out[r] = record["error"]
+        return out
+
+
+def check_folder(out: Path, fingerprint: str, configuration: dict[str, Any]) -> None:
+    """``UserError`` unless ``out`` can take this configuration: it does not exist yet (and
+    can be created), or its ``run.json`` holds the same fingerprint. Creates nothing."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"output folder {out} is a file, not a folder")
+    record_path = out / RECORD
+    if record_path.is_file():
+        try:
+            stored = json.loads(record_path.read_text())
+            stored_fingerprint, stored_conf = stored["fingerprint"], stored["configuration"]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise UserError(f"{record_path} is damaged ({exc}); choose another --out") from None
+        if stored_fingerprint != fingerprint:
+            differs = ", ".join(differences(stored_conf, _plain(configuration))[:4])
+            raise UserError(
+                f"output folder {out} holds another configuration (differs in: {differs}); "
+                "choose another --out, or delete the folder to start again"
+            )
+    elif out.is_dir() and any(out.glob("rep-*")):
+        raise UserError(
+            f"output folder {out} holds results without a {RECORD} (written by an older "
+            "lrsel?); choose another --out"
+        )
+    check_writable(out)
+
+
+def claim_folder(out: Path, fingerprint: str, configuration: dict[str, Any]) -> None:
+    """Create ``out`` and its ``run.json`` (after ``check_folder``); an existing record,
+    which matched, is left as it is."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if not (out / RECORD).is_file():
+        record = {
+            "fingerprint": fingerprint,
+            "configuration": configuration,
+            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "versions": package_versions(),
+        }
+        write_json(out / RECORD, record)
+
+
+def differences(a: Any, b: Any, prefix: str = "") -> list[str]:
+    """Dotted keys at which two JSON-like values differ."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = []
+        for key in sorted(set(a) | set(b), key=str):
+            out += differences(a.get(key), b.get(key), f"{prefix}{key}.")
+        return out
+    return [] if a == b else [prefix.rstrip(".") or "(everything)"]
+
+
+def write_repetition(
+    run: Run, rep: int, rows: list[tuple], record: dict, agent: bytes | None = None
+) -> None:
+    """Repetition ``rep``'s files; the JSON, which marks it finished, last."""
+    if agent is not None:
+        atomic_write_bytes(run.path(rep, ".agent"), agent)
+    write_csv(run.path(rep, ".csv"), CSV_COLUMNS, rows)
+    write_json(run.path(rep, ".json"), record)
+    run.path(rep, ".failed.json").unlink(missing_ok=True)
+
+
+def write_failure(run: Run, rep: int, error: str, details: str = "") -> None:
+    """Record why repetition ``rep`` failed (``details``: e.g. the worker's traceback)."""
+    record = {"fingerprint": run.fingerprint, "rep": rep, "error": error, "details": details}
+    write_json(run.path(rep, ".failed.json"), record)
+
+
+def write_summary(run: Run) -> dict[str, Any]:
+    """Aggregate the run's finished repetitions r < ``reps`` into ``aggregate.csv`` and
+    ``summary.json`` (which lists the ``repetitions`` aggregated and the
+    ``failed_repetitions``); return the summary."""
+    config = run.config
+    spec = load_spec(config.task)
+    options = resolve_variant(spec, config.variant).env_options
+    period = options.get("control_period", spec.control_period)
+    summary: dict[str, Any] = {
+        "task": config.task,
+        "variant": config.variant,
+        "agent": config.agent,
+        "params": config.params,
+        "seed": config.seed,
+        "control_period_s": period,
+        "fingerprint": run.fingerprint,
+    }
+    done = run.finished_reps()
+    if done:
+        reps = read_repetitions(run.out, done, config.trials)
+        write_csv(run.out / "aggregate.csv", AGGREGATE_COLUMNS, aggregate(reps, period))
+        summary |= learning_summary(reps, period) | normalised_summary(reps, config)
+    summary["repetitions"] = done
+    summary["failed_repetitions"] = [{"rep": r, "error": e} for r, e in run.failures().items()]
+    write_json(run.out / "summary.json", summary)
+    return summary
+
+
+def mean_returns(run: Run) -> np.ndarray:
+    """Each finished repetition's mean return per trial (an evaluation's score)."""
+    out = []
+    for rep in run.finished_reps():
+        with open(run.path(rep, ".csv")) as f:
+            out.append(np.mean([float(row["return"]) for row in csv.DictReader(f)]))
+    return np.array(out)
