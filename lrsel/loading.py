@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from xml.etree import ElementTree
 
 import mujoco
@@ -26,8 +27,15 @@ def model_spec(task: TaskSpec, variant: ResolvedVariant) -> mujoco.MjSpec:
 
 
 def compile_model(task: TaskSpec, variant: ResolvedVariant) -> mujoco.MjModel:
-    """The task's MJCF compiled through ``mujoco.MjSpec`` with the variant's model edits."""
-    return model_spec(task, variant).compile()
+    """The task's MJCF compiled through ``mujoco.MjSpec`` with the variant's model edits; a
+    variant that does not compile is a one-line ``UserError``."""
+    try:
+        return model_spec(task, variant).compile()
+    except ValueError as exc:
+        reason = " ".join(str(exc).split())
+        raise UserError(
+            f"variant {variant.name!r} of {task.name} does not compile: {reason}"
+        ) from None
 
 
 def discard_visuals(spec: mujoco.MjSpec) -> mujoco.MjSpec:
@@ -62,11 +70,13 @@ def load(task: str, variant: str = "nominal", seed: Seed = None) -> control.Envi
     resolved = resolve_variant(spec, variant)
     physics = PHYSICS[spec.domain].from_model(wrapper.MjModel(compile_model(spec, resolved)))
     period = resolved.env_options.get("control_period", spec.control_period)
-    steps = period / physics.model.opt.timestep
-    if abs(steps - round(steps)) > 1e-8 * steps:
+    dt = physics.model.opt.timestep
+    steps = period / dt
+    if round(steps) < 1 or abs(steps - round(steps)) > 1e-8 * steps:
+        near = sorted({max(1, math.floor(steps)), max(1, math.ceil(steps))})
         raise UserError(
-            f"control period {period} s is not a multiple of the "
-            f"{physics.model.opt.timestep} s time step"
+            f"control period {period:g} s is not a multiple of the {dt:g} s time step "
+            f"(e.g. {' or '.join(f'{k * dt:g}' for k in near)})"
         )
     env = control.Environment(
         physics,

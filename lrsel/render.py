@@ -162,7 +162,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("task", help="task name (see 'lrsel list')")
     who = p.add_mutually_exclusive_group()
     who.add_argument(
-        "--agent-file", type=Path, help="a saved agent (RUN/agents/rep-000.agent), acting greedily"
+        "--agent-file", type=Path, help="a saved agent (RUN/rep-000.agent), acting greedily"
     )
     who.add_argument("--agent", choices=("zero", "random"), help="a baseline policy (default zero)")
     p.add_argument("--variant", default="nominal", help="model/environment variant")

@@ -33,10 +33,7 @@ def saved_run(tmp_path_factory):
 def test_save_agents_keeps_each_repetitions_final_agent(saved_run):
     """The saved agent of repetition r acts greedily as the agent at the end of the same
     repetition run again in this process (with single-threaded BLAS, as in the workers)."""
-    assert sorted(p.name for p in (saved_run / "agents").iterdir()) == [
-        "rep-000.agent",
-        "rep-001.agent",
-    ]
+    assert sorted(p.name for p in saved_run.glob("*.agent")) == ["rep-000.agent", "rep-001.agent"]
     spec = load_spec("pendulum-swingup")
     params = agent_class("vgbp-lstd").resolve_params(spec)
     config = RunConfig("pendulum-swingup", "vgbp-lstd", params, trials=3, reps=2)
@@ -47,7 +44,7 @@ def test_save_agents_keeps_each_repetitions_final_agent(saved_run):
         with threadpool_limits(1):
             run_repetition(config, rep, observer=keep)
         keep.agent.greedy = True
-        saved = load_agent_file(saved_run / "agents" / f"rep-{rep:03d}.agent", spec.name)
+        saved = load_agent_file(saved_run / f"rep-{rep:03d}.agent", spec.name)
         assert saved.greedy
         actions[rep] = np.array([saved.act(s) for s in states])
         np.testing.assert_array_equal(actions[rep], [keep.agent.act(s) for s in states])
@@ -66,7 +63,7 @@ def test_render_a_learned_agent_to_gif_and_a_baseline_to_mp4(saved_run, tmp_path
     """Headless without MUJOCO_GL set: the command selects EGL itself. One frame per
     control step (plus the start), played in real time."""
     gif = tmp_path / "clip.gif"
-    agent = saved_run / "agents" / "rep-000.agent"
+    agent = saved_run / "rep-000.agent"
     proc = _render("pendulum-swingup", "--agent-file", agent, "--out", gif, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == str(gif)
@@ -86,7 +83,7 @@ def test_render_a_learned_agent_to_gif_and_a_baseline_to_mp4(saved_run, tmp_path
 
 
 def test_render_rejects_bad_input_in_one_line(saved_run, tmp_path):
-    agent = saved_run / "agents" / "rep-000.agent"
+    agent = saved_run / "rep-000.agent"
     for args, message in [
         (["pendulum-swingup", "--out", tmp_path / "clip.avi"], "must end in .mp4 or .gif"),
         (["arm-regulator", "--agent-file", agent, "--out", tmp_path / "a.gif"], "not 'arm-"),

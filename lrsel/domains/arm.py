@@ -9,7 +9,7 @@ import numpy as np
 
 from lrsel.domains.base import Domain, ReferenceRecipe
 from lrsel.domains.physics import TaskPhysics
-from lrsel.variants import Effect, flag, non_negative, positive, scale_length, scale_mass
+from lrsel.variants import Effect, flag, radians, scale, scale_length, scale_mass
 
 LINK_JOINTS = ("psi1", "psi2")
 MOTOR_JOINTS = ("motor1", "motor2")
@@ -144,16 +144,16 @@ DOMAIN = Domain(
             flag,
             _edit_ideal,
         ),
-        Effect("backlash", "gearbox backlash half-width delta, rad", non_negative, _edit_backlash),
-        Effect("mass1", "link 1 mass scale", positive, scale_mass("link1")),
-        Effect("mass2", "link 2 mass scale", positive, scale_mass("link2")),
+        Effect("backlash", "gearbox backlash half-width delta, rad", radians, _edit_backlash),
+        Effect("mass1", "link 1 mass scale", scale, scale_mass("link1")),
+        Effect("mass2", "link 2 mass scale", scale, scale_mass("link2")),
         Effect(
             "length1",
             "link 1 length scale (moves the elbow)",
-            positive,
+            scale,
             scale_length("link1", ("rotor2", "link2")),
         ),
-        Effect("length2", "link 2 length scale", positive, scale_length("link2", (), ("tip",))),
+        Effect("length2", "link 2 length scale", scale, scale_length("link2", (), ("tip",))),
     ),  # fmt: skip
     reference=ReferenceRecipe(
         seeds=_reference_seeds, ilqr={"max_iter": 40, "tol": 1e-6, "eps": (1e-4, 1e-3)}

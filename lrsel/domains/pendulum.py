@@ -7,7 +7,7 @@ import numpy as np
 from lrsel.domains.base import Domain, ReferenceRecipe
 from lrsel.domains.physics import TaskPhysics
 from lrsel.rewards import wrap_angle
-from lrsel.variants import Effect, positive, scale_gainprm, scale_length, scale_mass
+from lrsel.variants import Effect, scale, scale_gainprm, scale_length, scale_mass
 
 
 class PendulumPhysics(TaskPhysics):
@@ -72,22 +72,20 @@ DOMAIN = Domain(
     drive_joints=("hinge",),
     required={"joint": ("hinge",), "actuator": ("motor",), "body": ("pole",)},
     effects=(
-        Effect(
-            "mass", "pendulum mass scale (inertia scales with it)", positive, scale_mass("pole")
-        ),
+        Effect("mass", "pendulum mass scale (inertia scales with it)", scale, scale_mass("pole")),
         Effect(
             "length",
             "pendulum length scale (COM distance; inertia x s^2)",
-            positive,
+            scale,
             scale_length("pole"),
         ),
         Effect(
             "motor_K",
             "DC motor constant K scale (torque and back-EMF)",
-            positive,
+            scale,
             scale_gainprm("motor", 1),
         ),
-        Effect("motor_R", "DC motor resistance R scale", positive, scale_gainprm("motor", 0)),
+        Effect("motor_R", "DC motor resistance R scale", scale, scale_gainprm("motor", 0)),
     ),  # fmt: skip
     reference=ReferenceRecipe(
         seeds=_reference_seeds,
