@@ -47,7 +47,7 @@ from lrsel.checks import as_int, as_per_dim, as_positive, as_unit
 from lrsel.critics.base import LinearCritic, TraceDecay
 from lrsel.features.base import Features
 
-__all__ = ["LstdSystem", "LstdCritic", "IllConditionedWarning", "Mode"]
+__all__ = ["LstdSystem", "LstdStatistics", "LstdCritic", "IllConditionedWarning", "Mode"]
 
 Mode = Literal["per_step", "batched"]
 
@@ -247,7 +247,50 @@ class LstdSystem:
         self.resync()
 
 
-class LstdCritic(LinearCritic):
+class LstdStatistics:
+    """What every LSTD critic does with its statistics: an :class:`LstdSystem` ``system``,
+    an eligibility ``trace`` over its unknowns, and ``trials``/``block_trials`` counters."""
+
+    system: LstdSystem
+    trace: np.ndarray
+    trials: int
+    block_trials: int
+
+    @property
+    def cond(self) -> float:
+        """1-norm condition number of A at the last ``end_trial``/``solve``."""
+        return self.system.cond
+
+    def end_trial(self) -> None:
+        """Reset the trace; per-step: refresh the solution from B b; batched: solve after
+        every block of ``block_trials`` trials."""
+        self.trace[:] = 0.0
+        self.trials += 1
+        self.system.end_trial(self.trials, self.block_trials)
+
+    def solve(self) -> None:
+        """Solve A x = b now (LU) and refresh ``cond``."""
+        self.system.solve()
+        self.system.condition_number()
+
+    def resync(self) -> None:
+        """Recompute the solution (and, per-step, B = A⁻¹) from A and b, discarding rounding
+        drift."""
+        self.system.resync()
+
+    def forget(self, eta: float, restore_prior: bool = True) -> None:
+        """Discount A, b and the trace by η after an actor update (Algorithms 2.1 and 4.1:
+        "e ← η e, A ← η A, b ← η b"; eqs 2-64 / 4-10), see :meth:`LstdSystem.forget`."""
+        self.system.forget(eta, restore_prior)
+        self.trace *= eta
+
+    def reset(self) -> None:
+        self.system.reset()
+        self.trace[:] = 0.0
+        self.trials = 0
+
+
+class LstdCritic(LstdStatistics, LinearCritic):
     """LSTD(λ) state-value critic, V(s) = θᵀφ(s).
 
     Parameters
@@ -325,10 +368,6 @@ class LstdCritic(LinearCritic):
     def b(self) -> np.ndarray:
         return self.system.b
 
-    @property
-    def cond(self) -> float:
-        return self.system.cond
-
     def _update(self, phi: np.ndarray, r: float, phi_next: np.ndarray, terminal: bool) -> float:
         e, u = self.trace, self._u
         e *= self._decay
@@ -339,31 +378,3 @@ class LstdCritic(LinearCritic):
             np.multiply(phi_next, -self.gamma, out=u)
             u += phi
         return self.system.record(e, u, r)
-
-    def end_trial(self) -> None:
-        """Reset the trace; per-step: refresh θ = B b; batched: solve every block."""
-        super().end_trial()
-        self.trials += 1
-        self.system.end_trial(self.trials, self.block_trials)
-
-    def solve(self) -> None:
-        """Solve θ = A⁻¹ b now (LU) and refresh ``cond``."""
-        self.system.solve()
-        self.system.condition_number()
-
-    def resync(self) -> None:
-        """Recompute θ (and, per-step, B = A⁻¹) from A and b, discarding rounding drift."""
-        self.system.resync()
-
-    def forget(self, eta: float, restore_prior: bool = True) -> None:
-        """Discount A, b and the trace by η (eqs 2-64 / 4-10), see :meth:`LstdSystem.forget`.
-
-        Algorithms 2.1 and 4.1 (step "e ← η e, A ← η A, b ← η b") after an actor update.
-        """
-        self.system.forget(eta, restore_prior)
-        self.trace *= eta
-
-    def reset(self) -> None:
-        self.system.reset()
-        self.trace[:] = 0.0
-        self.trials = 0

@@ -28,13 +28,13 @@ import numpy as np
 
 from lrsel.checks import as_int, as_scalar, as_unit, as_vector
 from lrsel.critics.base import LinearValue, TraceDecay, trace_factor
-from lrsel.critics.lstd import LstdSystem
+from lrsel.critics.lstd import LstdStatistics, LstdSystem
 from lrsel.features.base import Features
 
 __all__ = ["LstdQCritic"]
 
 
-class LstdQCritic(LinearValue):
+class LstdQCritic(LstdStatistics, LinearValue):
     """LSTD-Q(λ): state values θᵀφ_c(s) plus advantage weights w (the natural gradient).
 
     Parameters
@@ -102,10 +102,6 @@ class LstdQCritic(LinearValue):
         """Advantage weights w ``(n_w,)``: the natural gradient estimate (eq 2-55)."""
         return self.system.theta[self.n_features :]
 
-    @property
-    def cond(self) -> float:
-        return self.system.cond
-
     def advantage(self, psi: np.ndarray) -> float:
         """ψᵀw for compatible features ψ ``(n_w,)``."""
         return float(as_vector(psi, self.n_w, "psi") @ self.w)
@@ -132,26 +128,3 @@ class LstdQCritic(LinearValue):
         if phi_next is not None:
             u[:nc] -= self.gamma * phi_next
         return self.system.record(e, u, as_scalar(r, "r"))
-
-    def end_trial(self) -> None:
-        """Reset the trace; per-step: refresh [θ; w] = B b (removing rounding drift) and
-        ``cond``; batched: solve at the end of every block of trials."""
-        self.trace[:] = 0.0
-        self.trials += 1
-        self.system.end_trial(self.trials, self.block_trials)
-
-    def solve(self) -> None:
-        """[θ; w] = A⁻¹b now (LU) and refresh ``cond``."""
-        self.system.solve()
-        self.system.condition_number()
-
-    def forget(self, eta: float, restore_prior: bool = True) -> None:
-        """Discount A, b and the trace by η after an actor update (Algorithms 2.1, 4.1;
-        eqs 2-64 / 4-10), see :meth:`lrsel.critics.LstdSystem.forget`."""
-        self.system.forget(eta, restore_prior)
-        self.trace *= eta
-
-    def reset(self) -> None:
-        self.system.reset()
-        self.trace[:] = 0.0
-        self.trials = 0
