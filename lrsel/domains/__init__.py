@@ -1,6 +1,6 @@
-"""Domains: one MJCF model each, a ``Physics`` subclass with named accessors and the task state,
-and everything else lrsel needs to know about the model (``lrsel.domains.base.Domain``): its
-element names, its model-mismatch effects and how its optimal-control references start.
+"""Domains: one MJCF model each, a ``TaskPhysics`` subclass with named accessors and the task
+state, and everything else lrsel needs to know about the model (``lrsel.domains.base.Domain``):
+its element names, its model-mismatch effects and how its optimal-control references start.
 
 The task logic (rewards, resets, termination, observation) is generic and spec-driven
 (``lrsel.domains.task.SpecTask``). A new domain is an MJCF file, a module here defining
@@ -11,6 +11,7 @@ from lrsel.domains import arm, pendulum
 from lrsel.domains.arm import ArmPhysics
 from lrsel.domains.base import Domain
 from lrsel.domains.pendulum import PendulumPhysics
+from lrsel.domains.physics import TaskPhysics
 from lrsel.errors import unknown
 
 DOMAINS: dict[str, Domain] = {d.name: d for d in (pendulum.DOMAIN, arm.DOMAIN)}
@@ -24,4 +25,6 @@ def domain_of(name: str) -> Domain:
     return DOMAINS[name]
 
 
-__all__ = ["DOMAINS", "PHYSICS", "ArmPhysics", "Domain", "PendulumPhysics", "domain_of"]
+__all__ = [
+    "DOMAINS", "PHYSICS", "ArmPhysics", "Domain", "PendulumPhysics", "TaskPhysics", "domain_of",
+]  # fmt: skip
