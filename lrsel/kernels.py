@@ -42,7 +42,11 @@ __all__ = [
 ENABLED: bool = os.environ.get("LRSEL_NUMBA", "1") != "0" and find_spec("numba") is not None
 """Whether the blocks use these kernels (read at every call, so tests can switch it)."""
 
-_PENDING: list = []
+NAMES: list[str] = []
+"""Every function of this module compiled by numba (the public kernels and their helpers)."""
+
+_STUBS: dict = {}
+_COMPILED: dict = {}
 
 
 def _jit(fn):
@@ -50,29 +54,33 @@ def _jit(fn):
 
     Importing numba and initialising its compiler costs about 1 s per process, which a
     process that never runs an agent (``lrsel list``, the CLI's parent) should not pay.
-    The stub compiles every kernel (so kernels calling kernels see compiled code) and puts
-    the compiled functions in its place; ``py_func`` is the plain Python loop.
+    The first call of any stub compiles every kernel (so kernels calling kernels see
+    compiled code) and puts the compiled functions in place of the stubs that are still
+    there (not of functions a test put in their place); ``py_func`` is the plain loop.
     """
+    NAMES.append(fn.__name__)
     if not ENABLED:
         return fn
 
     def stub(*args):
-        _compile_all()
-        return globals()[fn.__name__](*args)
+        if not _COMPILED:
+            _compile_all()
+        return _COMPILED[fn.__name__](*args)
 
     stub.py_func = fn
     stub.__name__ = fn.__name__
     stub.__doc__ = fn.__doc__
-    _PENDING.append(fn)
+    _STUBS[fn.__name__] = (fn, stub)
     return stub
 
 
 def _compile_all() -> None:
     import numba
 
-    for fn in _PENDING:  # in definition order: callees before callers
-        globals()[fn.__name__] = numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
-    _PENDING.clear()
+    for name, (fn, stub) in _STUBS.items():  # in definition order: callees before callers
+        _COMPILED[name] = numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+        if globals()[name] is stub:
+            globals()[name] = _COMPILED[name]
 
 
 # -- LLR (lrsel.llr) ------------------------------------------------------------------------
@@ -101,12 +109,9 @@ def add_sq_dist(dist, sqn, Xw, xw, cols, period_w):
 
 
 @_jit
-def llr_design(A, X, idx, x, periodic, periods, scaling):
-    """Regression matrix ``A = [W (x_i - x), 1]`` of the neighbours ``idx`` (in place).
-
-    Periodic inputs are wrapped to ``[-P/2, P/2)`` as ``(z + P/2) % P - P/2``
-    (:meth:`lrsel.llr.LocalLinearModel._design`).
-    """
+def _design_rows(A, X, idx, x, periodic, periods, scaling):
+    """The loop of :func:`llr_design` (a helper, so that replacing ``llr_design`` in a test
+    cannot reach into :func:`llr_system`)."""
     n = x.shape[0]
     for r in range(idx.shape[0]):
         row = idx[r]
@@ -121,11 +126,21 @@ def llr_design(A, X, idx, x, periodic, periods, scaling):
 
 
 @_jit
+def llr_design(A, X, idx, x, periodic, periods, scaling):
+    """Regression matrix ``A = [W (x_i - x), 1]`` of the neighbours ``idx`` (in place).
+
+    Periodic inputs are wrapped to ``[-P/2, P/2)`` as ``(z + P/2) % P - P/2``
+    (:meth:`lrsel.llr.LocalLinearModel._design`).
+    """
+    _design_rows(A, X, idx, x, periodic, periods, scaling)
+
+
+@_jit
 def llr_system(A, Aw, Yn, Yf, X, Y, idx, x, periodic, periods, scaling):
     """The least-squares system of an LLR fit: :func:`llr_design` into ``A`` and its copy
     ``Aw`` (which dgelsy overwrites), and the neighbours' outputs ``Y[idx]`` into ``Yn`` and
     its copy ``Yf``."""
-    llr_design(A, X, idx, x, periodic, periods, scaling)
+    _design_rows(A, X, idx, x, periodic, periods, scaling)
     for r in range(idx.shape[0]):
         row = idx[r]
         for j in range(A.shape[1]):

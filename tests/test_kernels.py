@@ -32,7 +32,7 @@ KERNELS = [name for name in kernels.__all__ if name != "ENABLED"]
 def loops(request, monkeypatch):
     """Run the kernels compiled (numba, when installed) or as the plain Python loops."""
     if request.param == "python":
-        for name in KERNELS:
+        for name in kernels.NAMES:
             fn = getattr(kernels, name)
             monkeypatch.setattr(kernels, name, getattr(fn, "py_func", fn))
     return request.param
@@ -227,7 +227,7 @@ def test_learning_curves_identical_with_and_without_kernels(monkeypatch, task, a
 def test_every_kernel_is_used_by_its_block(monkeypatch, name):
     # a kernel replaced by a stub that raises must surface in a pendulum agent's first
     # trial: proof that the comparisons above exercised the kernel path (llr_design serves
-    # the LLR critic's merge test; inside llr_system it is compiled in)
+    # the LLR critic's merge test)
     class Called(Exception):
         pass
 
