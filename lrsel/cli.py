@@ -234,8 +234,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--rerun-every",
         metavar="N|auto",
-        help="heat maps every N trials (default auto: after the last trial and, within 3%% "
-        "of the run time, others)",
+        help="heat maps of the initial agent, after the first and the last trial and, between "
+        "them, every N trials (default auto: as often as keeps them within 3%% of the run time)",
     )
     p.set_defaults(func=cmd_run)
 

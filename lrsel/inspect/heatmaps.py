@@ -3,15 +3,18 @@
 A ``MapPlane`` is a rectangle of two state components, sampled at pixel centres; every other
 component is held at 0. The pendulum's plane is (θ, ω), its whole state space; the arm's is a
 (ψ1, ψ2) slice at zero velocity (ψ̇1 = ψ̇2 = 0). Images are row-major (H, W): column j is the
-x component increasing to the right, row i the y component decreasing downwards (up is
-positive in the viewer). ``to_pixels`` maps states to the same pixel coordinates, so a
-trajectory drawn with it lies on the image.
+x component increasing to the right, row i the y component decreasing downwards.
+
+Maps are drawn in *scene units*: x in the x component's unit, y in a power of ten of the y
+component's unit (``y_factor``) chosen to make the two ranges comparable, e.g. ω in 10 rad/s
+beside θ in rad, so the map is not a sliver and the viewer's rulers read state values.
+``to_scene`` maps states there, so trajectories and samples drawn with it lie on the image.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -35,6 +38,19 @@ class MapPlane:
     names: tuple[str, str]
     units: tuple[str, str]
     label: str
+    y_factor: float = 1.0
+
+    @property
+    def titles(self) -> tuple[str, str]:
+        """Axis titles in scene units, e.g. ("theta [rad]", "omega [10 rad/s]")."""
+        (x, y), (ux, uy) = self.names, self.units
+        scaled = f"{self.y_factor:g} " if self.y_factor != 1.0 else ""
+        return f"{x} [{ux}]", f"{y} [{scaled}{uy}]"
+
+    def scene_box(self) -> tuple[float, float, float, float]:
+        """The map's rectangle in scene units: (x_lo, y_lo, x_hi, y_hi)."""
+        (x0, y0), (x1, y1) = self.low, self.high
+        return x0, y0 / self.y_factor, x1, y1 / self.y_factor
 
     def axes(self) -> tuple[np.ndarray, np.ndarray]:
         """Pixel-centre coordinates: x ``(W,)`` ascending, y ``(H,)`` descending (rows)."""
@@ -51,16 +67,10 @@ class MapPlane:
         S[:, self.dims[1]] = np.repeat(y, self.width)
         return S
 
-    def to_pixels(self, states: np.ndarray) -> np.ndarray:
-        """States ``(K, n)`` → image coordinates ``(K, 2)`` (pixel i spans [i, i + 1])."""
-        (x0, y0), (x1, y1) = self.low, self.high
+    def to_scene(self, states: np.ndarray) -> np.ndarray:
+        """States ``(K, n)`` → scene coordinates ``(K, 2)``: (s_x, s_y / y_factor)."""
         s = np.asarray(states, dtype=float)
-        px = (s[:, self.dims[0]] - x0) / (x1 - x0) * self.width
-        py = (y1 - s[:, self.dims[1]]) / (y1 - y0) * self.height
-        return np.stack([px, py], axis=1)
-
-    def resized(self, width: int, height: int) -> MapPlane:
-        return replace(self, width=int(width), height=int(height))
+        return np.stack([s[:, self.dims[0]], s[:, self.dims[1]] / self.y_factor], axis=1)
 
 
 def _bounds(spec: TaskSpec, domain, j: int) -> tuple[float, float]:
@@ -81,7 +91,8 @@ def _bounds(spec: TaskSpec, domain, j: int) -> tuple[float, float]:
 def map_plane(spec: TaskSpec, domain=None, width: int = 64, height: int = 48):
     """The task's map plane: both components of a 2-D state, else the first two that are not
     rates (unit not ending in "/s"), the others held at 0 — for the arm (ψ1, ψ2) at zero
-    velocity. ``domain`` is the agent's ``state_domain()`` (low, high), or None."""
+    velocity. ``domain`` is the agent's ``state_domain()`` (low, high), or None. ``y_factor``
+    is the power of ten nearest to the ratio of the y range to the x range."""
     n = spec.state_dim
     if n == 2:
         dims = (0, 1)
@@ -94,9 +105,11 @@ def map_plane(spec: TaskSpec, domain=None, width: int = 64, height: int = 48):
     label = f"({names[0]}, {names[1]})"
     if held:
         label += f" at {' = '.join(held)} = 0"
+    ratio = (hi[1] - lo[1]) / (hi[0] - lo[0])
+    y_factor = 10.0 ** round(math.log10(ratio)) if math.isfinite(ratio) and ratio > 0 else 1.0
     return MapPlane(
         dims, lo, hi, np.zeros(n), int(width), int(height), names,
-        tuple(spec.state_units[j] for j in dims), label,
+        tuple(spec.state_units[j] for j in dims), label, y_factor,
     )  # fmt: skip
 
 
@@ -130,13 +143,13 @@ def policy_map(agent, plane: MapPlane) -> np.ndarray | None:
 
 
 def trajectory_strips(plane: MapPlane, states: np.ndarray, periodic: np.ndarray) -> list:
-    """A trajectory ``(K, n)`` as pixel line strips, split where a periodic plane component
-    wraps (a jump of more than π), so no segment crosses the map."""
+    """A trajectory ``(K, n)`` as line strips in scene units, split where a periodic plane
+    component wraps (a jump of more than π), so no segment crosses the map."""
     s = np.array(states, dtype=float)
     cut = np.zeros(len(s), dtype=bool)
     for j in plane.dims:
         if periodic[j]:
             s[:, j] = wrap_angle(s[:, j])
             cut[1:] |= np.abs(np.diff(s[:, j])) > math.pi
-    px = plane.to_pixels(s)
-    return [p for p in np.split(px, np.flatnonzero(cut)) if len(p) > 1]
+    xy = plane.to_scene(s)
+    return [p for p in np.split(xy, np.flatnonzero(cut)) if len(p) > 1]
