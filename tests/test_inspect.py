@@ -33,6 +33,7 @@ from lrsel.inspect.bodies import hinge_view, reach_box  # noqa: E402
 from lrsel.inspect.layout import map_frame  # noqa: E402
 from lrsel.inspect.recording import RerunRecorder  # noqa: E402
 from lrsel.inspect.sinks import Sink, parse_sink, prepare_sink  # noqa: E402
+from lrsel.inspect.snapshot import missing as viewer_missing  # noqa: E402
 
 INFINITE = 3  # type code of TimeRangeBoundary's "Infinite" variant in rerun's arrow union
 
@@ -577,3 +578,28 @@ def test_body_geometry_and_poses():
     pos, quat = BodyPoses(model, ["link1", "link2"])(qpos)
     np.testing.assert_allclose(pos[1, 1], [0.1 * np.cos(0.5), 0.1 * np.sin(0.5), 0.0], atol=1e-12)
     np.testing.assert_allclose(quat[1, 0], [np.cos(0.25), 0, 0, np.sin(0.25)], atol=1e-12)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(
+    viewer_missing() is not None,
+    reason="rerun's headless viewer cannot run here (no viewer or no Vulkan driver)",
+)
+def test_the_viewer_itself_shows_every_view(pendulum_run, tmp_path, monkeypatch):
+    """rerun's own viewer, headless, opens the recording at its last trial: no view reports
+    a problem, and the trajectory is drawn (its colour in the viewer's screenshot)."""
+    from io import BytesIO
+
+    from PIL import Image
+
+    from lrsel.inspect.recording import TRAJECTORY_COLOR
+    from lrsel.inspect.snapshot import snapshot
+
+    monkeypatch.setenv("HOME", str(tmp_path))  # the viewer writes its settings there
+    png, reports = snapshot(pendulum_run.path, size=(1600, 1000))
+    assert {"Learning curve", "Value V", "Policy u", "Bodies"} <= set(reports)
+    assert all(not problems for problems in reports.values()), reports
+    pixels = np.asarray(Image.open(BytesIO(png)).convert("RGB"), dtype=int)
+    assert pixels.shape[:2] == (1000, 1600)
+    pink = np.abs(pixels - TRAJECTORY_COLOR).max(axis=-1) < 40
+    assert pink.sum() > 100  # the trajectory is drawn, a few points wide

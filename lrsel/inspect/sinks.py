@@ -27,6 +27,7 @@ __all__ = [
     "make_recorder",
     "parse_sink",
     "prepare_sink",
+    "viewer_executable",
     "warn",
 ]
 
@@ -102,7 +103,7 @@ def _check_writable(path: Path) -> None:
         path.unlink()
 
 
-def _viewer_executable() -> str | None:
+def viewer_executable() -> str | None:
     """The ``rerun`` viewer: on PATH, else next to this Python (the venv's bin)."""
     found = shutil.which("rerun")
     beside = Path(sys.executable).parent / "rerun"
@@ -118,7 +119,7 @@ def _spawn(url: str, wait_s: float = 15.0) -> None:
             "--rerun spawn needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); "
             "record with --rerun FILE.rrd and open it with 'rerun FILE.rrd' where there is one"
         )
-    exe = _viewer_executable()
+    exe = viewer_executable()
     if exe is None:
         raise UserError("--rerun spawn: no 'rerun' viewer executable on PATH or beside python")
     if not listening(url):
