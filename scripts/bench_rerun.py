@@ -3,7 +3,10 @@
 Two measurements, both in this one run of the script so the machine's load is shared:
 
 * in-process: ``run_repetition`` with and without a ``RerunRecorder`` on a file sink (default
-  heat-map schedule, ``--rerun-every auto``), alternating, best of ``--repeats``;
+  heat-map schedule, ``--rerun-every auto``), alternating, best of ``--repeats``; besides the
+  wall-time difference (noisy on a busy machine), the time spent inside the recorder's
+  callbacks ("in recorder", maps included) as a share of the recorded run, which does not
+  depend on what else the machine runs (rerun's own batcher thread is not in it);
 * the command: ``lrsel run TASK --agent A --trials N --quiet`` with and without
   ``--rerun FILE.rrd`` (process start-up included, the same in both).
 
@@ -27,7 +30,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from lrsel.agents import agent_class  # noqa: E402
-from lrsel.experiment import RunConfig, run_repetition  # noqa: E402
+from lrsel.experiment import RunConfig, RunObserver, run_repetition  # noqa: E402
 from lrsel.inspect.recording import RerunRecorder  # noqa: E402
 from lrsel.inspect.sinks import Sink  # noqa: E402
 from lrsel.spec import load_spec  # noqa: E402
@@ -41,19 +44,43 @@ def timed(fn) -> float:
     return time.perf_counter() - t0
 
 
+class Timed(RunObserver):
+    """Forwards to ``inner`` and sums the wall time spent in its callbacks, s."""
+
+    def __init__(self, inner: RunObserver) -> None:
+        self.inner, self.seconds = inner, 0.0
+
+    def _call(self, fn, *args) -> None:
+        t0 = time.perf_counter()
+        fn(*args)
+        self.seconds += time.perf_counter() - t0
+
+    def start(self, *args) -> None:
+        self._call(self.inner.start, *args)
+
+    def end_trial(self, *args) -> None:
+        self._call(self.inner.end_trial, *args)
+
+    def close(self) -> None:
+        self._call(self.inner.close)
+
+
 def in_process(task: str, agent: str, trials: int, repeats: int, folder: Path) -> None:
     params = agent_class(agent).resolve_params(load_spec(task), {})
     config = RunConfig(task, agent, params, trials=trials)
-    plain, recorded, recorder = [], [], None
+    plain, recorded, inside, recorder = [], [], [], None
     for i in range(repeats):
         plain.append(timed(lambda: run_repetition(config, 0)))
         recorder = RerunRecorder(Sink("file", str(folder / f"{task}-{i}.rrd")))
-        recorded.append(timed(lambda r=recorder: run_repetition(config, 0, observer=r)))
+        observer = Timed(recorder)
+        recorded.append(timed(lambda o=observer: run_repetition(config, 0, observer=o)))
+        inside.append(observer.seconds / recorded[-1])
     a, b = min(plain), min(recorded)
     size = (folder / f"{task}-0.rrd").stat().st_size / 1e6
     print(
         f"{task:<18} {agent:<10} {a:>8.2f} {b:>9.2f} {100 * (b / a - 1):>+8.1f}% "
-        f"{len(recorder.map_trials):>5} {100 * recorder.map_seconds / b:>6.1f}% {size:>7.1f}"
+        f"{100 * min(inside):>8.1f}% {len(recorder.map_trials):>5} "
+        f"{100 * recorder.map_seconds / b:>6.1f}% {size:>7.1f}"
     )
 
 
@@ -85,7 +112,7 @@ def main() -> None:
         print(f"{args.trials} trials, best of {args.repeats}; wall times in s")
         print(
             f"{'task':<18} {'agent':<10} {'plain':>8} {'recorded':>9} {'overhead':>9} "
-            f"{'maps':>5} {'maps %':>7} {'MB':>7}"
+            f"{'in recorder':>11} {'maps':>5} {'maps %':>7} {'MB':>7}"
         )
         for task, agent in CASES:
             in_process(task, agent, args.trials, args.repeats, folder)
