@@ -1,8 +1,14 @@
-"""Command line: ``lrsel list`` and ``lrsel run``."""
+"""Command line: ``lrsel list``, ``run``, ``plot``, ``mismatch`` and ``reference``.
+
+Exit codes: 0 done; 1 a repetition failed (the others finished) or results could not be
+written; 2 bad input (one line, nothing written); 130/143 stopped by SIGINT/SIGTERM
+(finished repetitions kept: the same command continues).
+"""
 
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -29,9 +35,59 @@ def _parse_sets(pairs: list[str]) -> dict[str, str]:
 
 def _check_agent(cls, spec, params) -> None:
     """Build the agent once so that bad parameter values fail before anything is written."""
-    import numpy as np
+    cls.build(spec, params, 0)
 
-    cls(spec, params, np.random.default_rng(0))
+
+def _at_least(minimum: int, **options: int | None) -> None:
+    """``UserError`` for the first option (``--name``) below ``minimum``."""
+    for name, value in options.items():
+        if value is not None and value < minimum:
+            flag = "--" + name.replace("_", "-")
+            raise UserError(f"{flag} must be at least {minimum}, got {value}")
+
+
+def _check_variants(task: str, names) -> None:
+    """Every variant parses, stays within its bounds, compiles and has a control period the
+    model can run (``lrsel.load`` builds it; no step is taken)."""
+    from lrsel.loading import load
+
+    for name in dict.fromkeys(names):
+        load(task, name, seed=0)
+
+
+def _out_folder(args: argparse.Namespace, default: str) -> Path:
+    return (
+        Path(args.out) if args.out else Path("runs") / f"{default}_{time.strftime('%Y%m%d-%H%M%S')}"
+    )
+
+
+def _continue_command(args: argparse.Namespace, out: Path) -> str:
+    """The command that continues this one: the same arguments, with ``--out`` fixed."""
+    argv = list(args.argv)
+    if not any(a == "--out" or a.startswith("--out=") for a in argv):
+        argv += ["--out", str(out)]
+    return shlex.join(["lrsel", *argv])
+
+
+def _stopped(args: argparse.Namespace, out: Path, stop) -> int:
+    print(
+        f"lrsel {args.command}: stopped: {stop.reason}; {stop.kept} of {stop.total} "
+        f"repetitions are finished and kept in {out}; continue with: "
+        f"{_continue_command(args, out)}",
+        file=sys.stderr,
+    )
+    return stop.code
+
+
+def _report_failures(args: argparse.Namespace, failures: dict, where: Path) -> int:
+    if not failures:
+        return 0
+    print(
+        f"lrsel {args.command}: {len(failures)} repetition(s) failed (reasons above and in "
+        f"{where}); the results are over the others",
+        file=sys.stderr,
+    )
+    return 1
 
 
 def cmd_list(args: argparse.Namespace) -> int:
@@ -39,12 +95,20 @@ def cmd_list(args: argparse.Namespace) -> int:
     from lrsel.spec import load_spec, task_names
     from lrsel.variants import EFFECTS
 
+    broken = 0
     print("tasks:")
-    for name in task_names():
-        spec = load_spec(name)
+    for name in _listed_tasks(args.paths) if args.paths else task_names():
+        try:
+            spec = load_spec(name)
+        except UserError as exc:  # one broken file spoils only its own entry
+            print(f"lrsel list: error: {exc}", file=sys.stderr)
+            broken += 1
+            continue
         print(f"  {name:<20} {spec.description} [{spec.source}]")
         for vname, v in spec.variants.items():
             print(f"    --variant {vname:<14} {v.description}")
+    if args.paths:
+        return 2 if broken else 0
     print("agents:")
     for family in FAMILIES:
         members = [(n, c) for n, c in AGENTS.items() if c.tags[0] == family]
@@ -58,7 +122,21 @@ def cmd_list(args: argparse.Namespace) -> int:
     print("effects (variant building blocks):")
     for name, e in EFFECTS.items():
         print(f"  {name:<20} {e.description} ({', '.join(e.domains)})")
-    return 0
+    return 2 if broken else 0
+
+
+def _listed_tasks(paths: list[str]) -> list[str]:
+    """Task files named on the command line; a folder stands for its ``*.toml`` files."""
+    out = []
+    for text in paths:
+        path = Path(text)
+        if path.is_dir():
+            out += sorted(str(p) for p in path.glob("*.toml"))
+        elif path.suffix == ".toml" or path.exists():
+            out.append(str(path))
+        else:
+            raise UserError(f"{text}: no such task file or folder")
+    return out
 
 
 def _rerun_options(args: argparse.Namespace, reps: int):
@@ -78,62 +156,61 @@ def _rerun_options(args: argparse.Namespace, reps: int):
     return parse_sink(args.rerun), None if every == "auto" else int(every), rep
 
 
-def _rerun_factory(sink, every: int | None):
+def _rerun_factory(sink, every: int | None, force: bool = False):
     """Check the sink before the run (may start a viewer, or warn and return None)."""
     from functools import partial
 
-    from lrsel.inspect.sinks import make_recorder, prepare_sink
+    from lrsel.inspect import make_recorder
+    from lrsel.inspect.sinks import prepare_sink
 
-    sink = prepare_sink(sink)
+    sink = prepare_sink(sink, force)
     return None if sink is None else partial(make_recorder, sink, every)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     from lrsel.agents import agent_class
-    from lrsel.experiment import RunConfig, run_experiment
+    from lrsel.experiment import RunConfig
+    from lrsel.jobs import Job, JobRunner, RunStopped
+    from lrsel.runs import Run, check_folder, write_summary
     from lrsel.spec import load_spec
-    from lrsel.variants import resolve_variant
 
     spec = load_spec(args.task)
     cls = agent_class(args.agent)
-    resolve_variant(spec, args.variant)
-    if args.trials < 1 or args.reps < 1:
-        raise UserError("--trials and --reps must be at least 1")
+    _at_least(1, trials=args.trials, reps=args.reps, workers=args.workers)
+    _at_least(0, seed=args.seed)
+    _check_variants(args.task, [args.variant])
     params = cls.resolve_params(spec, _parse_sets(args.set))
     _check_agent(cls, spec, params)
     config = RunConfig(
         args.task, args.agent, params, args.variant, args.trials, args.reps, args.seed
     )
-
     sink, rerun_every, rerun_rep = _rerun_options(args, config.reps)
-    out = (
-        Path(args.out)
-        if args.out
-        else Path("runs") / f"{args.task}_{args.agent}_{time.strftime('%Y%m%d-%H%M%S')}"
-    )
-    if out.exists() and any(out.glob("rep-*.csv")):
-        raise UserError(f"output folder {out} already holds results; choose another --out")
-    factory = None if sink is None else _rerun_factory(sink, rerun_every)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f"cannot create output folder {out}: {exc.strerror}") from None
+    out = _out_folder(args, f"{spec.name}_{args.agent}")
+    run = Run(config, out, "learn-save-agent" if args.save_agents else "learn")
+    check_folder(out, run.fingerprint, run.configuration)
+    factory = None
+    if sink is not None and run.status(rerun_rep) == "finished":
+        print(f"lrsel run: repetition {rerun_rep} is finished: nothing to record", file=sys.stderr)
+    elif sink is not None:
+        factory = _rerun_factory(sink, rerun_every, args.force)
 
-    if args.workers is not None and args.workers < 1:
-        raise UserError("--workers must be at least 1")
-    summary = run_experiment(
-        config, out, args.workers, not args.quiet, observer_factory=factory, observer_rep=rerun_rep
-    )
-    lo, hi = summary["final_return_ci95"]
-    print(
-        f"final return {summary['final_return']:.1f} (95% CI {lo:.1f} .. {hi:.1f}), "
-        f"90% of learning after {summary['trials_to_90pct']} trials "
-        f"({summary['interaction_s_to_90pct']:.0f} s), "
-        f"success {100 * summary['final_success_rate']:.0f}%",
-        file=sys.stderr,
-    )
+    jobs = [Job(run, r, factory if r == rerun_rep else None) for r in range(config.reps)]
+    try:
+        outcome = JobRunner(args.workers, not args.quiet, desc=args.agent).run(jobs)
+    except RunStopped as stop:
+        return _stopped(args, out, stop)
+    summary = write_summary(run)
+    if "final_return" in summary:
+        lo, hi = summary["final_return_ci95"]
+        print(
+            f"final return {summary['final_return']:.1f} (95% CI {lo:.1f} .. {hi:.1f}), "
+            f"90% of learning after {summary['trials_to_90pct']} trials "
+            f"({summary['interaction_s_to_90pct']:.0f} s), "
+            f"success {100 * summary['final_success_rate']:.0f}%",
+            file=sys.stderr,
+        )
     print(out)
-    return 0
+    return _report_failures(args, outcome.failures, out / "summary.json")
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
@@ -150,11 +227,16 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 def cmd_mismatch(args: argparse.Namespace) -> int:
     from lrsel.agents import agent_class
+    from lrsel.jobs import RunStopped
     from lrsel.mismatch import EvalVariant, MismatchPlan, parse_scan, run_mismatch
     from lrsel.spec import load_spec
-    from lrsel.variants import resolve_variant
 
     spec = load_spec(args.task)
+    _at_least(1, reps=args.reps, trials=args.trials, eval_trials=args.eval_trials)
+    _at_least(1, workers=args.workers)
+    _at_least(0, seed=args.seed)
+    if args.reps < 2:
+        raise UserError("--reps must be at least 2 for confidence intervals")
     agents = [a.strip() for a in args.agent.split(",") if a.strip()]
     for name in agents:
         cls = agent_class(name)
@@ -162,30 +244,21 @@ def cmd_mismatch(args: argparse.Namespace) -> int:
     variants = [EvalVariant(v.strip()) for v in args.eval.split(",") if v.strip()]
     for scan in args.scan:
         variants += parse_scan(scan)
-    for v in variants:
-        resolve_variant(spec, v.name)
-    if min(args.reps, args.trials, args.eval_trials) < 1:
-        raise UserError("--reps, --trials and --eval-trials must be at least 1")
-    if args.reps < 2:
-        raise UserError("--reps must be at least 2 for confidence intervals")
-    out = (
-        Path(args.out)
-        if args.out
-        else Path("runs") / f"mismatch_{args.task}_{time.strftime('%Y%m%d-%H%M%S')}"
-    )
-    if (out / "mismatch.csv").exists():
-        raise UserError(f"output folder {out} already holds results; choose another --out")
-    out.mkdir(parents=True, exist_ok=True)
+    _check_variants(args.task, ["nominal", *(v.name for v in variants)])
+    out = _out_folder(args, f"mismatch_{spec.name}")
     plan = MismatchPlan(
         args.task, agents, reps=args.reps, trials=args.trials, variants=variants,
         eval_trials=args.eval_trials, relearn=not args.no_relearn,
         relearn_scans=args.relearn_scans, seed=args.seed, workers=args.workers,
         overrides=_parse_sets(args.set),
     )  # fmt: skip
-    run_mismatch(plan, out, quiet=args.quiet)
+    try:
+        _, failures = run_mismatch(plan, out, quiet=args.quiet)
+    except RunStopped as stop:
+        return _stopped(args, out, stop)
     print((out / "mismatch.md").read_text(), file=sys.stderr)
     print(out)
-    return 0
+    return _report_failures(args, failures, out)
 
 
 def _add_run_options(p: argparse.ArgumentParser, default_out: str) -> None:
@@ -201,7 +274,11 @@ def _add_run_options(p: argparse.ArgumentParser, default_out: str) -> None:
         help="override an agent parameter (repeatable)",
     )  # fmt: skip
     p.add_argument("--workers", type=int, help="worker processes (default: all cores)")
-    p.add_argument("--out", help=f"output folder (default {default_out})")
+    p.add_argument(
+        "--out",
+        help=f"output folder (default {default_out}); the same command with the same --out "
+        "continues an interrupted run",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
@@ -213,10 +290,14 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("list", help="list tasks, variants, agents and effects")
+    p.add_argument(
+        "paths", nargs="*", metavar="PATH",
+        help="task files (or folders of them) to check and list instead of the built-in tasks",
+    )  # fmt: skip
     p.set_defaults(func=cmd_list)
 
     p = sub.add_parser("run", help="run an agent on a task, headless, and write per-trial results")
-    p.add_argument("task", help="task name (see 'lrsel list')")
+    p.add_argument("task", help="task name (see 'lrsel list') or path to a task file (.toml)")
     p.add_argument("--agent", required=True, help="agent name (see 'lrsel list')")
     p.add_argument("--trials", type=int, default=10, help="trials per repetition (default 10)")
     p.add_argument("--reps", type=int, default=1, help="independent repetitions (default 1)")
@@ -231,12 +312,17 @@ def build_parser() -> argparse.ArgumentParser:
         "or a running one (default ADDR 127.0.0.1:9876)",
     )
     p.add_argument("--rerun-rep", type=int, help="repetition to record (default 0)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing --rerun FILE.rrd")
     p.add_argument(
         "--rerun-every",
         metavar="N|auto",
         help="heat maps of the initial agent, after the first and the last trial and, between "
         "them, every N trials (default auto: as often as keeps them within 3%% of the run time)",
     )
+    p.add_argument(
+        "--save-agents", action="store_true",
+        help="keep each repetition's final agent in OUT/rep-NNN.agent (for lrsel render)",
+    )  # fmt: skip
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser(
@@ -288,6 +374,9 @@ def build_parser() -> argparse.ArgumentParser:
     from lrsel.reference.cli import add_parser as add_reference_parser
 
     add_reference_parser(sub)
+    from lrsel.render import add_parser as add_render_parser
+
+    add_render_parser(sub)
     return parser
 
 
@@ -301,7 +390,9 @@ def _quiet_broken_pipe() -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
+    args.argv = argv
     try:
         code = args.func(args)
         sys.stdout.flush()
@@ -311,8 +402,12 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         print(f"lrsel {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # e.g. a full disk while writing a summary
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"lrsel {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
-        print("lrsel: interrupted; repetitions already written are complete", file=sys.stderr)
+        print(f"lrsel {args.command}: interrupted", file=sys.stderr)
         return 130
 
 

@@ -10,23 +10,113 @@ import numpy as np
 
 from lrsel.analysis import mean_ci, read_repetitions
 from lrsel.errors import UserError
+from lrsel.records import check_writable
+
+RETURN_LABEL = "return per trial (sum of rewards)"
+SCORE_LABEL = "normalised score (0 zero action, 1 optimum)"
+
+# Axis quantity and unit of each effect's scanned value (a plain number; "Nx" values are
+# scales of the nominal value, "Ndeg" angles in degrees). "{state}"/"{unit}": the task's
+# first state component, which the magnitude of a per-component noise scan is.
+EFFECT_AXES = {
+    "ideal": ("rigid core only", "0 off, 1 on"),
+    "backlash": ("backlash half-width δ", "rad"),
+    "friction": ("added Coulomb friction", "N m"),
+    "damping": ("added viscous damping", "N m s"),
+    "rotor_inertia": ("added rotor inertia", "kg m²"),
+    "mass": ("pendulum mass", "× nominal"),
+    "length": ("pendulum length", "× nominal"),
+    "mass1": ("link 1 mass", "× nominal"),
+    "mass2": ("link 2 mass", "× nominal"),
+    "length1": ("link 1 length", "× nominal"),
+    "length2": ("link 2 length", "× nominal"),
+    "motor_K": ("motor constant K", "× nominal"),
+    "motor_R": ("motor resistance R", "× nominal"),
+    "gain": ("actuator gain", "× nominal"),
+    "control_period": ("control period", "s"),
+    "delay": ("action delay", "control steps"),
+    "noise": ("sensor noise σ of {state}", "{unit}"),
+    "quantisation": ("encoder resolution", "rad"),
+    "faults": ("faulty readings", "probability per sample"),
+    "fault_offset": ("faulty reading's jump", "rad"),
+    "fault_length": ("faulty reading's length", "samples"),
+    "fd_velocity": ("finite-difference velocity", "0 off, 1 on"),
+    "reward_from": ("reward from", "0 true, 1 observed"),
+}
+_PREFIXES = ((1.0, ""), (1e-3, "m"), (1e-6, "µ"), (1e-9, "n"))  # largest first
+_SI_UNITS = {"N m", "N m s", "kg m²", "rad", "s"}
 
 
-def _run_label(run_dir: Path) -> tuple[str, float]:
-    summary = run_dir / "summary.json"
-    if summary.is_file():
-        s = json.loads(summary.read_text())
+def readable_ticks(ax, nbins: int = 6) -> None:
+    """At most ``nbins`` + 1 ticks on each axis at round steps, so labels do not collide."""
+    from matplotlib.ticker import MaxNLocator
+
+    for axis in (ax.xaxis, ax.yaxis):
+        if axis.get_scale() == "linear":
+            axis.set_major_locator(MaxNLocator(nbins=nbins, steps=[1, 2, 2.5, 5, 10]))
+
+
+def effect_axis(
+    effect: str, values: Sequence[str], magnitudes: Sequence[float], spec=None
+) -> tuple[str, float]:
+    """The axis label "quantity (unit)" of a scan over ``effect`` with the given value
+    strings and their ``magnitudes``, and the factor that turns magnitudes into the label's
+    unit: the SI prefix that keeps the largest at 1 or more (0.004 N m → 4 mN m)."""
+    quantity, unit = EFFECT_AXES.get(effect, (effect, ""))
+    texts = [str(v).strip() for v in values]
+    if texts and all(v.endswith("x") for v in texts):  # "Nx" scales the nominal value
+        quantity, unit = quantity.removeprefix("added "), "× nominal"
+    if effect == "quantisation" and texts and all(v.endswith("deg") for v in texts):
+        unit = "deg"
+    if "{" in quantity + unit:
+        state, state_unit = (
+            (spec.state_names[0], spec.state_units[0]) if spec else ("state 1", "state units")
+        )
+        quantity, unit = quantity.format(state=state), unit.format(unit=state_unit)
+    scale = 1.0
+    if unit in _SI_UNITS:
+        largest = max((abs(m) for m in magnitudes), default=0.0)
+        factor, prefix = next(((f, p) for f, p in _PREFIXES if largest >= f), (1.0, ""))
+        scale, unit = 1.0 / factor, prefix + unit
+    return (f"{quantity} ({unit})" if unit else quantity), scale
+
+
+def _summary(run_dir: Path) -> dict | None:
+    """The run's ``summary.json`` (None if it has none); ``UserError`` if it is damaged."""
+    path = run_dir / "summary.json"
+    if not path.is_file():
+        return None
+    try:
+        summary = json.loads(path.read_text())
+        missing = [k for k in ("task", "variant", "agent", "control_period_s") if k not in summary]
+    except (OSError, ValueError, TypeError) as exc:
+        raise UserError(f"{path} is damaged ({type(exc).__name__}: {exc})") from None
+    if missing:
+        raise UserError(f"{path} is damaged (no {', '.join(missing)})")
+    return summary
+
+
+def _run_label(run_dir: Path, summary: dict | None) -> tuple[str, float]:
+    if summary is not None:
+        s = summary
         label = f"{s['agent']} ({s['variant']})" if s["variant"] != "nominal" else s["agent"]
         return label, float(s["control_period_s"])
-    config = json.loads(next(run_dir.glob("rep-*.json")).read_text())
-    return config["agent"]["name"], float(config["task"]["control_period"])
+    path = next(run_dir.glob("rep-*.json"), None)
+    try:
+        config = json.loads(path.read_text())
+        return config["agent"]["name"], float(config["task"]["control_period"])
+    except (AttributeError, OSError, ValueError, KeyError, TypeError) as exc:
+        raise UserError(f"{run_dir}: no readable summary.json or rep-*.json ({exc})") from None
 
 
-def _reference(run_dir: Path) -> dict | None:
-    from lrsel.reference.compute import cached_reference
-
-    summary = json.loads((run_dir / "summary.json").read_text())
-    return cached_reference(summary["task"], summary["variant"])
+def _repetitions(run_dir: Path, summary: dict | None) -> dict[str, np.ndarray]:
+    """The repetitions the run's summary aggregated (all ``rep-*.csv`` without one)."""
+    reps = None if summary is None else summary.get("repetitions")
+    if reps is not None and not (isinstance(reps, list) and all(type(r) is int for r in reps)):
+        raise UserError(f"{run_dir / 'summary.json'} is damaged (repetitions: {reps!r})")
+    if reps == []:
+        raise UserError(f"{run_dir} has no finished repetition (see its summary.json)")
+    return read_repetitions(run_dir, reps, None if summary is None else summary.get("trials"))
 
 
 def plot_runs(
@@ -43,9 +133,12 @@ def plot_runs(
     the zero policy are drawn as reference lines; ``normalised`` plots the score
     (R − R_zero)/(R_opt − R_zero) instead of the return (it needs the reference).
     """
+    out = Path(out)
+    check_writable(out.parent)
     import matplotlib
 
     from lrsel.experiment import normalised_returns
+    from lrsel.reference.compute import cached_reference
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -53,13 +146,14 @@ def plot_runs(
     fig, ax = plt.subplots(figsize=(7, 4.2))
     first_time = None
     for i, run_dir in enumerate(map(Path, run_dirs)):
-        reps = read_repetitions(run_dir)
-        label, period = _run_label(run_dir)
+        summary = _summary(run_dir)
+        reps = _repetitions(run_dir, summary)
+        label, period = _run_label(run_dir, summary)
         if labels:
             label = labels[i]
         trials = reps["trial"][0] + 1
         values = reps["return"]
-        ref = _reference(run_dir) if (run_dir / "summary.json").is_file() else None
+        ref = None if summary is None else cached_reference(summary["task"], summary["variant"])
         if normalised:
             if ref is None:
                 raise UserError(
@@ -78,8 +172,9 @@ def plot_runs(
         if first_time is None:
             minutes = np.cumsum(reps["steps"].mean(axis=0)) * period / 60.0
             first_time = (trials, minutes)
-    ax.set_xlabel("trial")
-    ax.set_ylabel("normalised score" if normalised else "return per trial")
+    ax.set_xlabel("trial number")
+    ax.set_ylabel(SCORE_LABEL if normalised else RETURN_LABEL)
+    readable_ticks(ax)
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
     if title:
@@ -92,10 +187,14 @@ def plot_runs(
         )
         top.set_xlabel("interaction time (min)")
     fig.tight_layout()
-    out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    tmp.replace(out)
+    try:
+        fig.savefig(tmp, dpi=120)
+        tmp.replace(out)
+    except (OSError, ValueError) as exc:
+        tmp.unlink(missing_ok=True)
+        raise UserError(f"cannot write the figure {out}: {exc}") from None
+    finally:
+        plt.close(fig)
     return out

@@ -14,6 +14,14 @@ Variants are named in the task spec (``[variants.NAME]`` with an ``effects`` tab
 given inline: ``"friction=2x,delay=1"``, or a named variant plus effects, ``"setup,delay=2"``
 (later items override earlier ones). Values of the form ``Nx`` scale the nominal value;
 plain numbers for friction, damping and rotor inertia are added to it (SI units).
+
+Values are checked against sanity bounds, not physical limits: a scale factor lies in
+``SCALE_RANGE`` (``0x`` also switches friction, damping or rotor inertia off), an added
+amount or a noise standard deviation is at most ``AMOUNT_MAX`` (SI or state units), an
+angle (backlash, quantisation, fault offset) at most π rad, and a delay or a fault lasts
+fewer control steps than a trial. The control period must be a multiple of the model's time
+step (checked when the model is compiled) and at most the trial; one that does not divide
+the trial gives ⌈T/period⌉ steps, the last ending after T (dm_control's rule).
 """
 
 from __future__ import annotations
@@ -32,6 +40,10 @@ from lrsel.spec import TaskSpec, Variant
 if TYPE_CHECKING:
     from lrsel.domains.base import Domain
 
+SCALE_RANGE = (1e-3, 1e3)  # accepted scale factors Nx
+AMOUNT_MAX = 1e3  # largest added amount (N m, N m s, kg m^2) or noise std (state units)
+ANGLE_MAX = math.pi  # largest backlash half-width, encoder resolution or fault jump, rad
+
 
 # -- value parsers --------------------------------------------------------------------
 def _number(name: str, value: Any) -> float:
@@ -46,26 +58,39 @@ def _number(name: str, value: Any) -> float:
     return x
 
 
-def positive(name: str, value: Any) -> float:
-    x = _number(name, str(value).removesuffix("x"))
-    if not x > 0:
-        raise UserError(f"effect {name} needs a positive number, got {value!r}")
-    return x
-
-
-def non_negative(name: str, value: Any) -> float:
+def _bounded(name: str, value: Any, high: float, what: str) -> float:
     x = _number(name, value)
-    if x < 0:
-        raise UserError(f"effect {name} needs a number >= 0, got {value!r}")
+    if not 0 <= x <= high:
+        raise UserError(f"effect {name} needs {what} in [0, {high:g}], got {value!r}")
     return x
+
+
+def scale(name: str, value: Any) -> float:
+    """A scale factor ``N`` or ``Nx`` within ``SCALE_RANGE``."""
+    x = _number(name, str(value).strip().removesuffix("x"))
+    low, high = SCALE_RANGE
+    if not low <= x <= high:
+        raise UserError(f"effect {name} needs a scale factor in [{low:g}, {high:g}], got {value!r}")
+    return x
+
+
+def _duration(name: str, value: Any) -> float:
+    x = _number(name, value)
+    if not x > 0:
+        raise UserError(f"effect {name} needs a positive number of seconds, got {value!r}")
+    return x
+
+
+def radians(name: str, value: Any) -> float:
+    return _bounded(name, value, ANGLE_MAX, "an angle (rad)")
 
 
 def _scale_or_add(name: str, value: Any) -> tuple[str, float]:
-    """``"2x"`` → ("scale", 2.0); ``0.01`` → ("add", 0.01)."""
+    """``"2x"`` → ("scale", 2.0) (``0x`` allowed: off); ``0.01`` → ("add", 0.01)."""
     text = str(value).strip()
     if text.endswith("x"):
-        return "scale", non_negative(name, text[:-1])
-    return "add", non_negative(name, text)
+        return "scale", 0.0 if _number(name, text[:-1]) == 0 else scale(name, text)
+    return "add", _bounded(name, text, AMOUNT_MAX, "an added amount (SI units)")
 
 
 def _steps(name: str, value: Any) -> int:
@@ -78,10 +103,10 @@ def _steps(name: str, value: Any) -> int:
 def flag(name: str, value: Any) -> bool:
     from lrsel.agents.params import parse_bool
 
-    flag = value if isinstance(value, bool) else parse_bool(str(value))
-    if flag is None:
+    out = value if isinstance(value, bool) else parse_bool(str(value))
+    if out is None:
         raise UserError(f"effect {name} needs true or false, got {value!r}")
-    return flag
+    return out
 
 
 def _probability(name: str, value: Any) -> float:
@@ -92,18 +117,18 @@ def _probability(name: str, value: Any) -> float:
 
 
 def _angle(name: str, value: Any) -> float:
-    """An angle in rad, or in degrees with a ``deg`` suffix (``"1deg"``)."""
+    """An angle in rad, or in degrees with a ``deg`` suffix (``"1deg"``), at most π rad."""
     text = str(value).strip()
     if text.endswith("deg"):
-        return math.radians(non_negative(name, text[:-3]))
-    return non_negative(name, text)
+        return radians(name, math.radians(_number(name, text[:-3])))
+    return radians(name, text)
 
 
 def _sigmas(name: str, value: Any) -> tuple[float, ...]:
     """One standard deviation for every state component, or one per component
     (a TOML list, or ``"0.01:0.1"`` inline), in the components' units."""
     parts = value if isinstance(value, (list, tuple)) else str(value).split(":")
-    return tuple(non_negative(name, p) for p in parts)
+    return tuple(_bounded(name, p, AMOUNT_MAX, "a standard deviation") for p in parts)
 
 
 def _choice(*options: str) -> Callable[[str, Any], str]:
@@ -227,17 +252,17 @@ GENERIC_EFFECTS: dict[str, Effect] = {
             _scale_or_add,
             _edit_rotor_inertia,
         ),
-        Effect("gain", "actuator gain (transmission) scale", positive, _scale_gain),
+        Effect("gain", "actuator gain (transmission) scale", scale, _scale_gain),
         Effect(
             "control_period",
             "control (sampling) period in s, a multiple of the time step",
-            positive,
+            _duration,
         ),
         Effect("delay", "action delay in control steps", _steps),
         Effect("noise", "Gaussian sensor noise std per state component (one, or a:b:..)", _sigmas),
         Effect("quantisation", "encoder resolution of the angles, rad or Ndeg", _angle),
         Effect("faults", "probability per sample that an angle reading is faulty", _probability),
-        Effect("fault_offset", "size of a faulty reading's jump, rad (default 1.5)", non_negative),
+        Effect("fault_offset", "size of a faulty reading's jump, rad (default 1.5)", radians),
         Effect("fault_length", "consecutive samples a fault lasts (default 1)", _steps),
         Effect("fd_velocity", "velocities by finite differences of the measured angles", flag),
         Effect(
@@ -333,8 +358,25 @@ def resolve_variant(task: TaskSpec, name: str) -> ResolvedVariant:
     noise = parsed.get("noise")
     if noise is not None and len(noise) not in (1, task.state_dim):
         raise UserError(f"effect noise needs 1 or {task.state_dim} values, got {len(noise)}")
+    _check_timing(task, parsed)
     env = {k: v for k, v in parsed.items() if k in ENV_EFFECTS}
     return ResolvedVariant(variant.name, parsed, env, task.domain)
+
+
+def _check_timing(task: TaskSpec, parsed: dict[str, Any]) -> None:
+    """The control period fits in a trial; delays and faults are shorter than a trial."""
+    period = parsed.get("control_period", task.control_period)
+    if period > task.time_limit:
+        raise UserError(
+            f"effect control_period must be at most the {task.time_limit:g} s trial, got {period:g}"
+        )
+    steps = math.ceil(task.time_limit / period - 1e-9)
+    for name in ("delay", "fault_length"):
+        if parsed.get(name, 0) >= steps:
+            raise UserError(
+                f"effect {name} must be shorter than a trial ({steps} control steps of "
+                f"{period:g} s), got {parsed[name]}"
+            )
 
 
 def describe_variant(task: TaskSpec, name: str) -> dict[str, Any]:

@@ -42,3 +42,12 @@ slice at zero velocity; ``/maps/legend`` names it. Scene units are the x compone
 and the y component's in a power of ten of its unit (``heatmaps.MapPlane.y_factor``: ω in
 10 rad/s), so the view's rulers read state values.
 """
+
+
+def make_recorder(sink, every: int | None):
+    """A ``RerunRecorder`` for ``sink``; as a ``functools.partial`` it is the picklable
+    observer factory of ``run_experiment``, and it imports rerun in the recording worker
+    only."""
+    from lrsel.inspect.recording import RerunRecorder
+
+    return RerunRecorder(sink, every)

@@ -52,17 +52,22 @@ def _model(model) -> mujoco.MjModel:
     return getattr(model, "ptr", model)
 
 
+def _rgba(m: mujoco.MjModel, g: int) -> np.ndarray:
+    """Geom ``g``'s colour: its material's if it has one, else its own."""
+    matid = m.geom_matid[g]
+    return m.mat_rgba[matid] if matid >= 0 else m.geom_rgba[g]
+
+
 def _drawable(m: mujoco.MjModel) -> list[int]:
     """Ids of the geoms a replay draws: the kinds in ``_KINDS``, not invisible (alpha 0)."""
     return [
-        g
-        for g in range(m.ngeom)
-        if mujoco.mjtGeom(m.geom_type[g]) in _KINDS and m.geom_rgba[g, 3] > 0
+        g for g in range(m.ngeom) if mujoco.mjtGeom(m.geom_type[g]) in _KINDS and _rgba(m, g)[3] > 0
     ]
 
 
 def body_shapes(model) -> list[Shape]:
-    """The drawable geoms of the compiled ``model`` (invisible ones, alpha 0, left out)."""
+    """The drawable geoms of the compiled ``model`` (invisible ones, alpha 0, left out), in
+    their material's colour if they have one."""
     m = _model(model)
     shapes = []
     for g in _drawable(m):
@@ -76,7 +81,7 @@ def body_shapes(model) -> list[Shape]:
                 m.geom_pos[g].copy(),
                 m.geom_quat[g].copy(),
                 m.geom_size[g].copy(),
-                m.geom_rgba[g].copy(),
+                _rgba(m, g).copy(),
             )  # fmt: skip
         )
     return shapes
