@@ -46,7 +46,7 @@ def main() -> None:
             rrd = folder / f"{task}.rrd"
             run = [sys.executable, "-m", "lrsel.cli", "run", task, "--agent", agent]
             run += ["--trials", str(trials), "--quiet", "--out", str(Path(tmp) / task)]
-            if subprocess.run([*run, "--rerun", str(rrd)], env=os.environ).returncode:
+            if subprocess.run([*run, "--rerun", str(rrd), "--force"], env=os.environ).returncode:
                 sys.exit(f"rerun_screenshots: {' '.join(run[1:])} failed")
             png, reports = snapshot(rrd, max_size=args.width)
             for view, problems in reports.items():

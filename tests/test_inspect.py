@@ -29,7 +29,7 @@ from lrsel.spec import load_spec
 rr = pytest.importorskip("rerun")
 from rerun.chunk import RrdReader  # noqa: E402
 
-from lrsel.inspect.bodies import hinge_view, reach_box  # noqa: E402
+from lrsel.inspect.bodies import reach_box, system_view  # noqa: E402
 from lrsel.inspect.layout import map_frame  # noqa: E402
 from lrsel.inspect.recording import RerunRecorder  # noqa: E402
 from lrsel.inspect.sinks import Sink, parse_sink, prepare_sink  # noqa: E402
@@ -242,7 +242,7 @@ def test_recording_name_and_blueprint(pendulum_run):
     assert hidden["EntityBehavior:visible"].values[0].as_py() is False
 
     eye = bp[f"{views['Bodies']}/EyeControls3D"]
-    camera = hinge_view(load("pendulum-swingup").physics.model)
+    camera = system_view(load("pendulum-swingup").physics.model)
     np.testing.assert_allclose(eye["EyeControls3D:position"].values[0].as_py(), camera.position)
 
 
@@ -391,12 +391,17 @@ def test_image_transform_puts_each_pixel_on_its_state(task):
 )
 def test_camera_frames_the_whole_system(task, side, up):
     """The pendulum seen along its hinge from the side away from the motor housing, the arm
-    from above; every geom in every pose within the joints' ranges is inside the view cone
-    (rerun's 55° vertical field of view; the panel is at least as wide as tall)."""
+    from above (the models' own cameras' directions); every corner of every drawn geom's
+    box in every pose within the joints' ranges is inside the view cone (rerun's 55°
+    vertical field of view; the panel is at least as wide as tall)."""
     import mujoco
 
+    from lrsel.inspect.bodies import body_shapes
+
     model = load(task).physics.model.ptr
-    camera = hinge_view(model)
+    drawn = [model.geom(s.name).id for s in body_shapes(model)]
+    signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T  # box corners
+    camera = system_view(model)
     view = camera.target - camera.position
     distance = np.linalg.norm(view)
     np.testing.assert_allclose(-view / distance, side, atol=1e-9)
@@ -410,14 +415,14 @@ def test_camera_frames_the_whole_system(task, side, up):
             lo, hi = model.jnt_range[j] if model.jnt_limited[j] else (-np.pi, np.pi)
             data.qpos[model.jnt_qposadr[j]] = rng.uniform(lo, hi)
         mujoco.mj_kinematics(model, data)
-        for g in range(model.ngeom):
-            if model.geom_rgba[g, 3] == 0:
-                continue
-            to_geom = data.geom_xpos[g] - camera.position
-            along = to_geom @ view / distance
-            across = np.linalg.norm(to_geom - along * view / distance) + model.geom_rbound[g]
-            worst = max(worst, np.degrees(np.arctan2(across, along)))
-    assert 10.0 < worst < 27.5  # fills the view, nothing cut off
+        for g in drawn:
+            local = model.geom_aabb[g, :3] + signs * model.geom_aabb[g, 3:]
+            corners = data.geom_xpos[g] + local @ data.geom_xmat[g].reshape(3, 3).T
+            to_corner = corners - camera.position
+            along = to_corner @ view / distance
+            across = np.linalg.norm(to_corner - along[:, None] * view / distance, axis=1)
+            worst = max(worst, float(np.degrees(np.arctan2(across, along)).max()))
+    assert 15.0 < worst < 27.5  # fills much of the view, nothing cut off
 
 
 class StubAgent(Agent):

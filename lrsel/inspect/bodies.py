@@ -5,9 +5,9 @@ Geometry is read from the compiled ``MjModel`` (so a variant's ``MjSpec`` edits 
 they are simulated): spheres, ellipsoids, capsules, cylinders and boxes, in their body's frame
 (metres). Planes, height fields and meshes are left out. Poses are world-frame positions (m)
 and orientations (quaternions) of every body that carries geometry, from ``mj_kinematics``
-on a private ``MjData``, so the simulation's own data is never touched. ``hinge_view`` looks
-along the first hinge from the side away from the fixed geometry (the pendulum from its front,
-the arm from above), far enough back to hold every pose the joints' ranges allow.
+on a private ``MjData``, so the simulation's own data is never touched. ``system_view`` looks
+the way the model's camera does (the pendulum along its hinge, the arm from above), far
+enough back to hold every pose the joints' ranges allow.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-__all__ = ["BodyPoses", "Camera", "Shape", "body_shapes", "hinge_view", "reach_box"]
+__all__ = ["BodyPoses", "Camera", "Shape", "body_shapes", "reach_box", "system_view"]
 
 _KINDS = {
     mujoco.mjtGeom.mjGEOM_SPHERE: "sphere",
@@ -130,20 +130,22 @@ def _random_qpos(m: mujoco.MjModel, count: int, rng: np.random.Generator) -> np.
 
 
 def reach_box(model, samples: int = 256) -> tuple[np.ndarray, np.ndarray]:
-    """World-frame box ``(low, high)``, m, holding every drawable geom's bounding sphere over
+    """World-frame box ``(low, high)``, m, holding every drawable geom's bounding box over
     qpos0 and ``samples`` random joint positions within the joints' ranges (fixed seed)."""
     m = _model(model)
     d = mujoco.MjData(m)
     geoms = _drawable(m)
+    centre, half = m.geom_aabb[geoms, :3], m.geom_aabb[geoms, 3:]  # in each geom's frame
     q = np.vstack([m.qpos0, _random_qpos(m, samples, np.random.default_rng(0))])
     low, high = np.full(3, np.inf), np.full(3, -np.inf)
-    rbound = m.geom_rbound[geoms][:, None]
     for qpos in q:
         d.qpos[:] = qpos
         mujoco.mj_kinematics(m, d)
-        centres = d.geom_xpos[geoms]
-        low = np.minimum(low, (centres - rbound).min(axis=0))
-        high = np.maximum(high, (centres + rbound).max(axis=0))
+        R = d.geom_xmat[geoms].reshape(-1, 3, 3)
+        mid = d.geom_xpos[geoms] + np.einsum("gij,gj->gi", R, centre)
+        reach = np.einsum("gij,gj->gi", np.abs(R), half)
+        low = np.minimum(low, (mid - reach).min(axis=0))
+        high = np.maximum(high, (mid + reach).max(axis=0))
     return low, high
 
 
@@ -156,25 +158,41 @@ class Camera:
     up: np.ndarray
 
 
-def hinge_view(model, fov_y: float = np.radians(55.0), margin: float = 1.1) -> Camera:
-    """A camera on the first hinge's axis, on the side away from the world body's geoms,
-    looking at the centre of ``reach_box`` from where the box's extent across the axis fills
-    ``1/margin`` of a view of vertical field of view ``fov_y`` (rad; rerun's eye: 55°); up is
-    world +z, or +y when the axis is vertical. Without a hinge it looks down world z."""
-    m = _model(model)
-    d = mujoco.MjData(m)
-    mujoco.mj_kinematics(m, d)
+def _view_direction(m: mujoco.MjModel, d: mujoco.MjData, target: np.ndarray):
+    """(direction the eye looks in, up): the model's first camera's if it has one, else
+    along the first hinge from the side away from the world body's geoms, up world +z (or
+    +y when that axis is vertical)."""
+    if m.ncam:
+        xmat = d.cam_xmat[0].reshape(3, 3)  # columns: the camera's right, up and back
+        return -xmat[:, 2].copy(), xmat[:, 1].copy()
     hinges = np.flatnonzero(m.jnt_type == mujoco.mjtJoint.mjJNT_HINGE)
     axis = d.xaxis[hinges[0]].copy() if len(hinges) else np.array([0.0, 0.0, 1.0])
-    low, high = reach_box(m)
-    target = 0.5 * (low + high)
     fixed = [g for g in _drawable(m) if m.geom_bodyid[g] == 0]
     if fixed and float(np.mean((d.geom_xpos[fixed] - target) @ axis)) > 0:
         axis = -axis  # look at the moving parts from the side without the base
     up = np.array([0.0, 0.0, 1.0]) if abs(axis[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    up = up - (up @ axis) * axis
-    half = 0.5 * (high - low)
-    radius = float(np.linalg.norm(half - (half @ np.abs(axis)) * np.abs(axis)))
-    near = float(half @ np.abs(axis))  # the box's depth towards the eye
-    distance = near + margin * radius / np.tan(0.5 * fov_y)
-    return Camera(target + distance * axis, target, up / np.linalg.norm(up))
+    return -axis, up
+
+
+def system_view(model, fov_y: float = np.radians(55.0), margin: float = 1.1) -> Camera:
+    """A camera that frames the whole system: looking at the centre of ``reach_box`` in the
+    direction of the model's first camera (the pendulum's "front", along its hinge; the
+    arm's "top"), else along the first hinge, from where the box's extent across the view
+    fills ``1/margin`` of a vertical field of view ``fov_y`` (rad; rerun's eye: 55°, which a
+    blueprint cannot change, so the model camera's own position and field of view are not
+    used)."""
+    m = _model(model)
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_camlight(m, d)
+    low, high = reach_box(m)
+    target = 0.5 * (low + high)
+    forward, up = _view_direction(m, d, target)
+    forward /= np.linalg.norm(forward)
+    up = up - (up @ forward) * forward
+    corners = target + 0.5 * (high - low) * np.array(np.meshgrid(*[[-1, 1]] * 3)).reshape(3, -1).T
+    offsets = corners - target
+    along = offsets @ forward
+    radius = float(np.linalg.norm(offsets - along[:, None] * forward, axis=1).max())
+    distance = float(-along.min()) + margin * radius / np.tan(0.5 * fov_y)
+    return Camera(target - distance * forward, target, up / np.linalg.norm(up))

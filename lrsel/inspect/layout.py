@@ -3,7 +3,7 @@ part of a heat-map view sits in its scene.
 
 Three columns: the learning curve (the whole run, however far the cursor is) above the
 per-step time series (state, action, reward); the value map above one policy map per
-action component; the 3-D bodies, framed by ``bodies.hinge_view``, above the maps' legend
+action component; the 3-D bodies, framed by ``bodies.system_view``, above the maps' legend
 and the run's configuration, with the Trials log between them (one row per trial at its first step:
 clicking one moves the cursor there). The blueprint and selection panels start collapsed,
 and so does the time panel to its controls (play, the timeline's name and the time field).

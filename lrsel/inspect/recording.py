@@ -26,7 +26,7 @@ import numpy as np
 import rerun as rr
 
 from lrsel.experiment import RunObserver, TrialRecord, run_config_record
-from lrsel.inspect.bodies import BodyPoses, Shape, body_shapes, hinge_view
+from lrsel.inspect.bodies import BodyPoses, Shape, body_shapes, system_view
 from lrsel.inspect.heatmaps import MapPlane, map_plane, policy_map, trajectory_strips, value_map
 from lrsel.inspect.layout import BAR_ROWS, blueprint, map_frame
 from lrsel.inspect.sinks import Sink, listening, warn
@@ -168,7 +168,7 @@ class RerunRecorder(RunObserver):
             self.recording_id or f"{config.task}/{config.agent}/seed{config.seed}/rep{rep}/{stamp}"
         )
         rec = self.rec = rr.RecordingStream("lrsel", recording_id=rid)
-        camera = hinge_view(env.physics.model)
+        camera = system_view(env.physics.model)
         layout = blueprint(spec, self.value_plane, self.policy_plane, camera)
         if self.sink.kind == "file":
             rec.save(self.sink.target, default_blueprint=layout)
