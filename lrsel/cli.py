@@ -69,7 +69,17 @@ def _continue_command(args: argparse.Namespace, out: Path) -> str:
     return shlex.join(["lrsel", *argv])
 
 
+def _ending_on_a_signal() -> None:
+    """The process ends now: a further Ctrl-C or SIGTERM (also while the interpreter shuts
+    down, when Python's handlers are gone) must not turn the exit code into a kill."""
+    import signal
+
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, signal.SIG_IGN)
+
+
 def _stopped(args: argparse.Namespace, out: Path, stop) -> int:
+    _ending_on_a_signal()
     print(
         f"lrsel {args.command}: stopped: {stop.reason}; {stop.kept} of {stop.total} "
         f"repetitions are finished and kept in {out}; continue with: "
@@ -407,6 +417,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"lrsel {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
+        _ending_on_a_signal()
         print(f"lrsel {args.command}: interrupted", file=sys.stderr)
         return 130
 
