@@ -20,6 +20,7 @@ from lrsel.errors import RepetitionFailed, UserError
 from lrsel.loading import load
 from lrsel.records import package_versions
 from lrsel.spec import load_spec
+from lrsel.threads import single_threaded_blas
 from lrsel.variants import EFFECTS, describe_variant
 
 CSV_COLUMNS = ("trial", "return", "discounted_return", "steps", "terminated", "success", "wall_s")
@@ -100,6 +101,7 @@ class RunObserver:
     def close(self) -> None: ...
 
 
+@single_threaded_blas
 def run_repetition(
     config: RunConfig,
     rep: int,

@@ -20,7 +20,7 @@ from typing import Any
 
 from lrsel.errors import UserError
 
-_PACKAGES = ("lrsel", "mujoco", "dm-control", "dm-env", "numpy", "scipy", "rerun-sdk")
+_PACKAGES = ("lrsel", "mujoco", "dm-control", "dm-env", "numpy", "scipy", "rerun-sdk", "numba")
 
 
 def _umask() -> int:

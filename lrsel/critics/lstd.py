@@ -43,6 +43,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.linalg import blas, lapack
 
+from lrsel import kernels
 from lrsel.checks import as_int, as_per_dim, as_positive, as_unit
 from lrsel.critics.base import LinearCritic, TraceDecay
 from lrsel.features.base import Features
@@ -122,12 +123,15 @@ class LstdSystem:
         """
         delta = r - float(u @ self.theta)
         m = self._m
-        self._E[m] = e
-        self._U[m] = u
+        if kernels.ENABLED:
+            kernels.lstd_record(self._E[m], self._U[m], self.b, e, u, r)
+        else:
+            self._E[m] = e
+            self._U[m] = u
+            self.b += r * e
         self._m = m + 1
         if self._m == self.buffer_rows:
             self.flush()
-        self.b += r * e
         self._lu = None
         self.steps += 1
         if self.recursive:
