@@ -37,11 +37,13 @@ def _install_wheel(tmp: Path) -> Path:
     venv = tmp / "venv"
     _run([sys.executable, "-m", "venv", "--without-pip", venv])
     python = venv / "bin" / "python"
+    pip = [sys.executable, "-m", "pip", "--python", python, "install", "-q", "--no-deps"]
+    _run([*pip, "--no-index", wheel])
+    # Only now: had pip seen this interpreter's site-packages, where CI installs lrsel itself,
+    # it would have found the same version "already satisfied" and installed nothing.
     site = _run([python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"])
     deps = {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}
     (Path(site.stdout.strip()) / "lrsel_test_deps.pth").write_text("\n".join(sorted(deps)) + "\n")
-    pip = [sys.executable, "-m", "pip", "--python", python, "install", "-q", "--no-deps"]
-    _run([*pip, "--no-index", wheel])
     return python
 
 

@@ -17,6 +17,7 @@ from lrsel.domains.pendulum_swings import heuristic_swings
 from lrsel.errors import UserError
 from lrsel.reference import compute, normalised_score, reference_returns, store
 from lrsel.reference.cli import add_parser
+from lrsel.domains.arm import DOMAIN as ARM
 from lrsel.reference.compute import optimise_start, task_problems
 from lrsel.reference.dynamics import ControlStep
 from lrsel.reference.ilqr import box_qp, ilqr
@@ -244,7 +245,7 @@ def test_arm_corner_reaches_centre():
     """iLQR from the best bang-bang seed on the friction/backlash arm, evaluated on the env."""
     env = lrsel.load("arm-regulator")
     problem = task_problems(env, 1.0)[0]
-    seeds = compute.arm_seeds(problem, keep=1)
+    seeds, _ = ARM.reference.seeds(problem, keep=1)
     best, runs = optimise_start(problem, seeds, max_iter=25, tol=1e-5, eps=(1e-4, 1e-3))
     policy = FeedbackPolicy(
         best.X, best.U, best.K, problem.dynamics.periodic_x, problem.u_low, problem.u_high
