@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -22,8 +23,12 @@ def read_repetitions(
     run_dir: Path, reps: Sequence[int] | None = None, trials: int | None = None
 ) -> dict[str, np.ndarray]:
     """Stack the per-repetition CSVs of a run (``reps``: only these repetitions; default all
-    ``rep-*.csv``): each column as an array (reps, trials), cut to the shortest repetition.
-    A file that cannot be read as one, or has not ``trials`` rows, is a ``UserError``."""
+    ``rep-*.csv``): each numeric column as an array (reps, trials), cut to the shortest
+    repetition; an empty field (a metric not defined for that trial) reads as NaN, the
+    identity columns (``IDENTITY_COLUMNS``) are left out. A file that cannot be read as one,
+    or has not ``trials`` rows, is a ``UserError``."""
+    from lrsel.experiment import IDENTITY_COLUMNS
+
     if reps is None:
         files = sorted(Path(run_dir).glob("rep-[0-9][0-9][0-9].csv"))
     else:
@@ -38,7 +43,9 @@ def read_repetitions(
             if not rows or (trials is not None and len(rows) != trials):
                 raise ValueError(f"{len(rows)} rows, expected {trials or 'some'}")
             for key in rows[0]:
-                columns.setdefault(key, []).append([float(r[key]) for r in rows])
+                if key not in IDENTITY_COLUMNS:
+                    values = [float(r[key]) if r[key] != "" else math.nan for r in rows]
+                    columns.setdefault(key, []).append(values)
         except (OSError, ValueError, TypeError, KeyError, csv.Error) as exc:
             raise UserError(f"{path} is damaged ({exc})") from None
     if "trial" not in columns or "return" not in columns:
@@ -50,7 +57,7 @@ def read_repetitions(
 def mean_ci(x: np.ndarray, level: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mean over axis 0 and the ``level`` confidence interval of the mean (Student t).
 
-    With a single repetition the interval is undefined (NaN).
+    With a single repetition the interval is undefined (NaN; ``null`` in JSON files).
     """
     x = np.asarray(x, dtype=float)
     mean = x.mean(axis=0)

@@ -179,7 +179,7 @@ def _rerun_factory(sink, every: int | None, force: bool = False):
 
 def cmd_run(args: argparse.Namespace) -> int:
     from lrsel.agents import agent_class
-    from lrsel.experiment import RunConfig
+    from lrsel.experiment import DEFAULT_EVAL_TRIALS, RunConfig, has_greedy_action
     from lrsel.jobs import Job, JobRunner, RunStopped
     from lrsel.runs import Run, check_folder, write_summary
     from lrsel.spec import load_spec
@@ -187,13 +187,22 @@ def cmd_run(args: argparse.Namespace) -> int:
     spec = load_spec(args.task)
     cls = agent_class(args.agent)
     _at_least(1, trials=args.trials, reps=args.reps, workers=args.workers)
-    _at_least(0, seed=args.seed)
+    _at_least(1, eval_every=args.eval_every)
+    _at_least(0, seed=args.seed, eval_trials=args.eval_trials)
+    eval_trials = DEFAULT_EVAL_TRIALS if args.eval_trials is None else args.eval_trials
+    if args.eval_every is not None and eval_trials == 0:
+        raise UserError("--eval-every needs --eval-trials of at least 1")
+    if args.eval_trials is None and not has_greedy_action(args.agent):
+        eval_trials = 0  # nothing to evaluate by default (e.g. random)
+    elif eval_trials > 0 and not has_greedy_action(args.agent):
+        raise UserError(f"agent {args.agent} has no greedy action to evaluate; drop --eval-*")
     _check_variants(args.task, [args.variant])
     params = cls.resolve_params(spec, _parse_sets(args.set))
     _check_agent(cls, spec, params)
     config = RunConfig(
-        args.task, args.agent, params, args.variant, args.trials, args.reps, args.seed
-    )
+        args.task, args.agent, params, args.variant, args.trials, args.reps, args.seed,
+        eval_every=args.eval_every or 0, eval_trials=eval_trials,
+    )  # fmt: skip
     sink, rerun_every, rerun_rep = _rerun_options(args, config.reps)
     out = _out_folder(args, f"{spec.name}_{args.agent}")
     run = Run(config, out, "learn-save-agent" if args.save_agents else "learn")
@@ -211,16 +220,47 @@ def cmd_run(args: argparse.Namespace) -> int:
         return _stopped(args, out, stop)
     summary = write_summary(run)
     if "final_return" in summary:
-        lo, hi = summary["final_return_ci95"]
-        print(
-            f"final return {summary['final_return']:.1f} (95% CI {lo:.1f} .. {hi:.1f}), "
-            f"90% of learning after {summary['trials_to_90pct']} trials "
-            f"({summary['interaction_s_to_90pct']:.0f} s), "
-            f"success {100 * summary['final_success_rate']:.0f}%",
-            file=sys.stderr,
-        )
+        print(end_of_run_lines(summary), file=sys.stderr)
     print(out)
     return _report_failures(args, outcome.failures, out / "summary.json")
+
+
+def _number(value, fmt: str, none: str = "n/a") -> str:
+    return none if value is None else format(value, fmt)
+
+
+def _ci(pair) -> str:
+    lo, hi = pair
+    if lo is None or hi is None:
+        return "95% CI n/a with one repetition"
+    return f"95% CI {lo:.1f} .. {hi:.1f}"
+
+
+def end_of_run_lines(summary: dict) -> str:
+    """What ``lrsel run`` reports at the end: the greedy policy learned (when evaluated) and
+    the exploring learning trials, each labelled."""
+    s = summary
+    tail = s["final_trials"]
+    lines = []
+    if s.get("greedy_return") is not None:
+        lines.append(
+            f"learned (greedy) policy, {s['greedy_trials']} trials after learning: return "
+            f"{s['greedy_return']:.1f} ({_ci(s['greedy_return_ci95'])}), normalised score "
+            f"{_number(s.get('greedy_normalised_score'), '.3f')}, success "
+            f"{100 * s['greedy_success_rate']:.0f}%"
+        )
+    lines.append(
+        f"exploring learning trials, last {tail}: return {s['final_return']:.1f} "
+        f"({_ci(s['final_return_ci95'])}), normalised score "
+        f"{_number(s.get('final_normalised_score'), '.3f')}, success "
+        f"{100 * s['final_success_rate']:.0f}%; 90% of learning after trial "
+        f"{s['trials_to_90pct']} ({s['interaction_s_to_90pct']:.0f} s of interaction)"
+    )
+    for key in ("greedy_score_reason", "normalised_score_reason"):
+        if s.get(key) and "eval_trials = 0" not in s[key]:
+            lines.append(f"normalised score n/a: {s[key]}")
+            break
+    return "\n".join(lines)
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
@@ -332,6 +372,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--save-agents", action="store_true",
         help="keep each repetition's final agent in OUT/rep-NNN.agent (for lrsel render)",
+    )  # fmt: skip
+    p.add_argument(
+        "--eval-trials", type=int, metavar="M",
+        help="greedy trials (no exploration, no learning) after learning, and at every "
+        "--eval-every, written to OUT/eval-NNN.csv (default 4 for agents with a greedy "
+        "policy; 0: none)",
+    )  # fmt: skip
+    p.add_argument(
+        "--eval-every", type=int, metavar="N",
+        help="also evaluate the greedy policy after every N learning trials (default: only "
+        "after the last)",
     )  # fmt: skip
     p.set_defaults(func=cmd_run)
 

@@ -46,7 +46,7 @@ from typing import Any, Protocol
 
 from lrsel.agents import agent_class
 from lrsel.errors import RepetitionFailed
-from lrsel.experiment import new_agent, run_config_record, run_repetition
+from lrsel.experiment import new_agent, repetition, run_config_record
 from lrsel.runs import Run, check_folder, claim_folder, write_failure, write_repetition
 
 __all__ = [
@@ -90,6 +90,7 @@ class JobResult:
     rows: list[tuple]
     record: dict[str, Any]
     agent: bytes | None = None  # the learned agent (kind learn-save-agent), as Agent.save writes it
+    evaluations: list[tuple] = field(default_factory=list)  # greedy evaluation rows
 
 
 def execute(job: Job, trained_agent: bytes | None = None, on_trial=None) -> JobResult:
@@ -104,9 +105,9 @@ def execute(job: Job, trained_agent: bytes | None = None, on_trial=None) -> JobR
     else:
         agent = new_agent(config, rep)
     observer = None if job.observer_factory is None else job.observer_factory()
-    rows = run_repetition(config, rep, on_trial=on_trial, observer=observer, agent=agent)
+    result = repetition(config, rep, on_trial=on_trial, observer=observer, agent=agent)
     blob = _agent_to_bytes(agent) if run.kind == "learn-save-agent" else None
-    return JobResult(rows, record, blob)
+    return JobResult(result.rows, record, blob, result.evaluations)
 
 
 def _agent_to_bytes(agent) -> bytes:
@@ -425,7 +426,9 @@ class JobRunner:
             )
             return False
         try:
-            write_repetition(job.run, job.rep, result.rows, result.record, result.agent)
+            write_repetition(
+                job.run, job.rep, result.rows, result.record, result.agent, result.evaluations
+            )
         except OSError as exc:
             raise _Stop(f"cannot write {exc.filename or job.label}: {exc.strerror}", 1) from None
         done.add(job.key)

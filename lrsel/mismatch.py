@@ -44,7 +44,10 @@ TABLE_COLUMNS = (
     "transfer_mean", "transfer_ci95_low", "transfer_ci95_high", "transfer_ratio",
     "relearn_final", "relearn_ci95_low", "relearn_ci95_high", "relearn_ratio",
     "relearn_interaction_s_to_90pct",
+    "task", "rep", "seed",
 )  # fmt: skip
+"""``mismatch.csv``: one row per agent and variant; with ``agent`` and ``variant`` the last
+three complete the identity columns of every lrsel CSV (``rep`` empty: over repetitions)."""
 
 
 @dataclass(frozen=True)
@@ -196,6 +199,7 @@ def run_mismatch(
                 "agent": agent, "variant": v.name, "effect": v.effect, "magnitude": v.magnitude,
                 "transfer_mean": mean, "transfer_ci95_low": lo, "transfer_ci95_high": hi,
                 "transfer_ratio": mean / nominal_transfer,
+                "task": spec.name, "rep": "", "seed": plan.seed,
             }  # fmt: skip
             if v.name == "nominal" and relearns(plan, v):
                 summary = nominal_summary
@@ -205,7 +209,10 @@ def run_mismatch(
                 summary = None
             if summary is not None:
                 final = summary.get("final_return", math.nan)
-                lo, hi = summary.get("final_return_ci95", (math.nan, math.nan))
+                lo, hi = (
+                    math.nan if v is None else v
+                    for v in summary.get("final_return_ci95", (None, None))
+                )
                 row |= {
                     "relearn_final": final, "relearn_ci95_low": lo, "relearn_ci95_high": hi,
                     "relearn_ratio": final / nominal_summary.get("final_return", math.nan),

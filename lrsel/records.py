@@ -1,5 +1,9 @@
 """Writing results safely (temporary file, then rename) and describing the software used.
 
+Every JSON file lrsel writes goes through ``json_text``/``write_json``: strict JSON (RFC 8259)
+that any parser reads, with ``null`` where a number is undefined (NaN) or infinite, never
+the ``NaN``/``Infinity`` tokens Python's ``json`` writes by default.
+
 Files get the permissions of any file the user creates (0666 less the umask), not the 0600
 of ``tempfile.mkstemp``, so collaborators can read runs where the umask allows it.
 """
@@ -9,6 +13,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import os
 import platform
 import sys
@@ -81,8 +86,34 @@ def write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[Any]]) 
     atomic_write_text(path, buf.getvalue())
 
 
-def write_json(path: Path, data: Any) -> None:
-    atomic_write_text(path, json.dumps(data, indent=2, sort_keys=False) + "\n")
+def strict(data: Any) -> Any:
+    """``data`` with every non-finite float (NaN, ±inf) replaced by ``None``, NumPy scalars
+    and arrays turned into Python numbers and lists, tuples into lists and ``Path`` objects
+    into strings: what strict JSON can hold."""
+    if isinstance(data, float):
+        return data if math.isfinite(data) else None
+    if isinstance(data, dict):
+        return {str(k) if not isinstance(k, str) else k: strict(v) for k, v in data.items()}
+    if isinstance(data, (list, tuple)):
+        return [strict(v) for v in data]
+    if isinstance(data, (str, int, bool)) or data is None:
+        return data
+    if hasattr(data, "tolist"):  # NumPy arrays and scalars
+        return strict(data.tolist())
+    if isinstance(data, Path):
+        return str(data)
+    return str(data)
+
+
+def json_text(data: Any, indent: int | None = 2) -> str:
+    """Strict JSON text of ``data`` (see ``strict``); ``indent=None``: compact, one line."""
+    separators = (",", ":") if indent is None else None
+    return json.dumps(strict(data), indent=indent, separators=separators, allow_nan=False)
+
+
+def write_json(path: Path, data: Any, indent: int | None = 2) -> None:
+    """Write ``data`` as strict JSON (``json_text``), atomically, ending in a newline."""
+    atomic_write_text(path, json_text(data, indent) + "\n")
 
 
 def package_versions() -> dict[str, str]:

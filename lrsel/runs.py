@@ -9,10 +9,18 @@ folder its repetitions are written to:
   trials, the seed and, for evaluations, the fingerprint of the trained run. Not in it: the
   number of repetitions (repetition r's seeds do not depend on it, so ``--reps`` may grow or
   shrink), ``--workers``, package versions (recorded beside it);
-* repetition r writes ``rep-RRR.agent`` (kind ``learn-save-agent``), ``rep-RRR.csv`` and
-  last ``rep-RRR.json``, its record with the fingerprint. A repetition is *finished* when
-  its JSON carries the folder's fingerprint, its CSV has one row per trial and its agent
-  file exists; a failed one leaves ``rep-RRR.failed.json`` with the reason instead.
+* repetition r writes ``rep-RRR.agent`` (kind ``learn-save-agent``), ``rep-RRR.csv`` (one
+  row per trial: ``lrsel.experiment.CSV_COLUMNS``), with greedy evaluation
+  ``eval-RRR.csv`` (``EVAL_CSV_COLUMNS``) and last ``rep-RRR.json``, its record with the
+  fingerprint. A repetition is *finished* when its JSON carries the folder's fingerprint,
+  its CSV has one row per trial, its evaluation CSV one row per evaluation trial and its
+  agent file exists; a failed one leaves ``rep-RRR.failed.json`` with the reason instead.
+* ``aggregate.csv`` (per trial, over the repetitions) and ``summary.json`` (strict JSON: a
+  value that is not defined, such as the interval of one repetition, is ``null``).
+
+Every CSV row carries the identity columns (task, variant, agent, rep, seed; ``rep`` is
+empty in ``aggregate.csv``), so files of many runs concatenate into one tidy table
+(``lrsel.results``).
 
 ``check_folder`` refuses a folder that holds another configuration (one line naming what
 differs) before anything is created; finished repetitions are never rewritten; only
@@ -36,11 +44,21 @@ import numpy as np
 
 from lrsel.analysis import AGGREGATE_COLUMNS, aggregate, learning_summary, read_repetitions
 from lrsel.errors import UserError
-from lrsel.experiment import CSV_COLUMNS, RunConfig, normalised_summary
+from lrsel.experiment import (
+    CSV_COLUMNS,
+    EVAL_CSV_COLUMNS,
+    IDENTITY_COLUMNS,
+    RunConfig,
+    greedy_summary,
+    has_greedy_action,
+    identity,
+    normalised_summary,
+)
 from lrsel.records import (
     atomic_write_bytes,
     check_writable,
     package_versions,
+    strict,
     write_csv,
     write_json,
 )
@@ -53,6 +71,9 @@ KINDS = {
     "evaluate": "evaluate the agents of a trained run greedily (no exploration, no learning)",
 }
 RECORD = "run.json"
+RESULTS_FORMAT = 2
+"""Version of the files a repetition writes (2: identity and metric columns, trials from 1,
+evaluation files); part of the fingerprint, so a folder of older files is not continued."""
 
 
 def digest(data: Any) -> str:
@@ -92,6 +113,8 @@ class Run:
             raise ValueError("an evaluate run, and only one, needs the trained run")
         if self.trained is not None and self.trained.kind != "learn-save-agent":
             raise ValueError("the trained run of an evaluation must keep its agents")
+        if self.kind == "evaluate" and self.config.eval_trials > 0:
+            raise ValueError("an evaluate run is greedy already: it takes no eval_trials")
 
     @cached_property
     def configuration(self) -> dict[str, Any]:
@@ -117,7 +140,10 @@ class Run:
             "agent": {"name": c.agent, "params": c.params},
             "trials": c.trials,
             "seed": c.seed,
+            "results_format": RESULTS_FORMAT,
         }
+        if c.eval_trials > 0:
+            record["evaluation"] = {"every": c.eval_every, "trials": c.eval_trials}
         if self.trained is not None:
             record["trained"] = self.trained.fingerprint
         return _plain(record)
@@ -129,6 +155,18 @@ class Run:
     def path(self, rep: int, suffix: str) -> Path:
         """``out/rep-RRR{suffix}`` (suffix ``.csv``, ``.json``, ``.agent``, ``.failed.json``)."""
         return self.out / f"rep-{rep:03d}{suffix}"
+
+    def eval_path(self, rep: int) -> Path:
+        """``out/eval-RRR.csv``: repetition ``rep``'s greedy evaluation trials."""
+        return self.out / f"eval-{rep:03d}.csv"
+
+    @cached_property
+    def eval_rows(self) -> int:
+        """Rows of each repetition's ``eval-RRR.csv`` (0: no evaluation file)."""
+        c = self.config
+        if c.eval_trials <= 0 or not has_greedy_action(c.agent):
+            return 0
+        return len(c.evaluation_points()) * c.eval_trials
 
     def status(self, rep: int) -> str:
         """``finished``, ``missing``, or ``stale`` (files of another configuration or damaged:
@@ -148,6 +186,13 @@ class Run:
             return "stale"
         if rows != self.config.trials:
             return "stale"
+        if self.config.eval_trials > 0:
+            try:
+                with open(self.eval_path(rep)) as f:
+                    if sum(1 for _ in f) - 1 != self.eval_rows:
+                        return "stale"
+            except OSError:
+                return "stale"
         if self.kind == "learn-save-agent" and not self.path(rep, ".agent").is_file():
             return "stale"
         return "finished"
@@ -224,12 +269,23 @@ def differences(a: Any, b: Any, prefix: str = "") -> list[str]:
 
 
 def write_repetition(
-    run: Run, rep: int, rows: list[tuple], record: dict, agent: bytes | None = None
+    run: Run,
+    rep: int,
+    rows: list[tuple],
+    record: dict,
+    agent: bytes | None = None,
+    evaluations: list[tuple] | None = None,
 ) -> None:
-    """Repetition ``rep``'s files; the JSON, which marks it finished, last."""
+    """Repetition ``rep``'s files, each row with its identity columns: ``rows`` (of
+    ``ROW_COLUMNS``), ``evaluations`` (of ``EVAL_ROW_COLUMNS``, written when the run
+    evaluates); the JSON, which marks the repetition finished, last."""
+    ident = identity(run.config, rep)
     if agent is not None:
         atomic_write_bytes(run.path(rep, ".agent"), agent)
-    write_csv(run.path(rep, ".csv"), CSV_COLUMNS, rows)
+    write_csv(run.path(rep, ".csv"), CSV_COLUMNS, [(*row, *ident) for row in rows])
+    if run.config.eval_trials > 0:
+        ev = [(*row, *ident) for row in evaluations or ()]
+        write_csv(run.eval_path(rep), EVAL_CSV_COLUMNS, ev)
     write_json(run.path(rep, ".json"), record)
     run.path(rep, ".failed.json").unlink(missing_ok=True)
 
@@ -243,7 +299,8 @@ def write_failure(run: Run, rep: int, error: str, details: str = "") -> None:
 def write_summary(run: Run) -> dict[str, Any]:
     """Aggregate the run's finished repetitions r < ``reps`` into ``aggregate.csv`` and
     ``summary.json`` (which lists the ``repetitions`` aggregated and the
-    ``failed_repetitions``); return the summary."""
+    ``failed_repetitions``); return the summary as the file holds it (``None`` where a
+    value is undefined)."""
     config = run.config
     spec = load_spec(config.task)
     options = resolve_variant(spec, config.variant).env_options
@@ -260,12 +317,48 @@ def write_summary(run: Run) -> dict[str, Any]:
     done = run.finished_reps()
     if done:
         reps = read_repetitions(run.out, done, config.trials)
-        write_csv(run.out / "aggregate.csv", AGGREGATE_COLUMNS, aggregate(reps, period))
+        ident = identity(config, "")
+        rows = [(*row, *ident) for row in aggregate(reps, period)]
+        write_csv(run.out / "aggregate.csv", AGGREGATE_COLUMNS + IDENTITY_COLUMNS, rows)
         summary |= learning_summary(reps, period) | normalised_summary(reps, config)
+        summary |= metrics_summary(reps)
+        if config.eval_trials > 0:
+            summary |= greedy_summary(read_evaluations(run, done), config)
     summary["repetitions"] = done
     summary["failed_repetitions"] = [{"rep": r, "error": e} for r, e in run.failures().items()]
+    summary = strict(summary)  # what the file holds: null, not NaN
     write_json(run.out / "summary.json", summary)
     return summary
+
+
+def metrics_summary(reps: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Run-level figures of the per-trial metrics (THESIS-AC §0.6): the repetitions that
+    diverged (M6), the median first trial that reached the top (M3; ``None`` if none did,
+    or the task has no success region), and the mean actor updates per trial (M7)."""
+    out: dict[str, Any] = {}
+    if "diverged" in reps:
+        out["diverged_repetitions"] = int(np.sum(reps["diverged"][:, -1] > 0))
+    if "reached_top" in reps:
+        top = np.nan_to_num(reps["reached_top"]) > 0
+        first = [int(np.argmax(t)) + 1 for t in top if t.any()]
+        out["first_top_trial_median"] = float(np.median(first)) if first else None
+        out["repetitions_reaching_top"] = len(first)
+    if "actor_updates" in reps:
+        out["actor_updates_per_trial"] = float(reps["actor_updates"].mean())
+    return out
+
+
+def read_evaluations(run: Run, reps: list[int]) -> np.ndarray:
+    """The greedy evaluation rows of repetitions ``reps``: a NumPy structured array with the
+    fields of ``EVAL_ROW_COLUMNS`` and ``rep``."""
+    from lrsel.experiment import EVAL_ROW_COLUMNS
+
+    dtype = [(c, "f8") for c in EVAL_ROW_COLUMNS] + [("rep", "i8")]
+    rows = []
+    for r in reps:
+        with open(run.eval_path(r)) as f:
+            rows += [(*(float(row[c]) for c in EVAL_ROW_COLUMNS), r) for row in csv.DictReader(f)]
+    return np.array(rows, dtype=dtype)
 
 
 def mean_returns(run: Run) -> np.ndarray:

@@ -54,7 +54,12 @@ def test_same_seed_gives_identical_csvs(tmp_path):
         )
         assert a == b
     header = a[0]
-    assert header == ["trial", "return", "discounted_return", "steps", "terminated", "success"]
+    assert header == [
+        "trial", "return", "discounted_return", "steps", "terminated", "success",
+        "reached_top", "swings", "actor_updates", "diverged",
+        "task", "variant", "agent", "rep", "seed",
+    ]  # fmt: skip
+    assert [r[0] for r in a[1:]] == ["1", "2", "3"]  # trials are numbered from 1
     # Different repetitions are different random streams.
     assert rows_without_wall_time(tmp_path / "a" / "rep-000.csv") != rows_without_wall_time(
         tmp_path / "a" / "rep-001.csv"

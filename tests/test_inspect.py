@@ -173,7 +173,7 @@ def test_pendulum_recording_reads_back(pendulum_run):
     sim_ns = [rb.column("sim_time").cast("int64").to_numpy() for rb in data["/state/theta"]]
     assert max(map(max, sim_ns)) == total * 30_000_000  # ns, the end of the last step
     assert len(rows_of(data["/world/pole"], "Transform3D:quaternion")) == total
-    assert rows_of(data["/trial/return"], "trial", "trial") == [0, 1, 2, 3]
+    assert rows_of(data["/trial/return"], "trial", "trial") == [1, 2, 3, 4]  # from 1, as the CSV
     returns = [v[0] for v in rows_of(data["/trial/return"], "Scalars:scalars", "trial")]
     assert returns == pytest.approx([r[1] for r in rows])
 
@@ -190,7 +190,7 @@ def test_pendulum_recording_reads_back(pendulum_run):
     starts = [0, *(ends[:-1] + 1)]
     assert rows_of(data["/trials"], "step") == starts
     texts = [t[0] for t in rows_of(data["/trials"], "TextLog:text")]
-    assert texts[1].startswith(f"trial 1 · return {rows[1][1]:.5g} · {rows[1][3]} steps")
+    assert texts[1].startswith(f"trial 2 · return {rows[1][1]:.5g} · {rows[1][3]} steps")
 
 
 def test_maps_from_the_start_with_the_default_schedule(tmp_path):
@@ -207,7 +207,7 @@ def test_maps_from_the_start_with_the_default_schedule(tmp_path):
         assert latest_step(data[entity], first_end) == first_end, entity
     legend = rows_of(data["/maps/legend"], "TextDocument:text")
     assert legend[0][0].startswith("## Maps of the initial agent, over (theta, omega)")
-    assert legend[1][0].startswith("## Maps after trial 0")
+    assert legend[1][0].startswith("## Maps after trial 1")
     policy = depth_images(data["/maps/policy/u/image"])
     assert sorted(policy) == sorted(depth_images(data["/maps/value/image"]))
     assert len(policy) == len(recorder.map_trials)

@@ -239,7 +239,7 @@ def test_physics_blow_up_stops_the_repetition_with_one_line_naming_the_effect(tm
     assert done.returncode == 1 and "Traceback" not in done.stderr
     lines = done.stderr.strip().splitlines()
     for rep in (0, 1):
-        (line,) = [x for x in lines if f"repetition {rep}, trial 0, step" in x]
+        (line,) = [x for x in lines if f"repetition {rep}, trial 1, step" in x]
         assert "the physics became unstable (MuJoCo mjWARN_BADQACC)" in line
         assert "likely cause: effect damping=1 (viscous damping" in line
     summary = json.loads((tmp_path / "r" / "summary.json").read_text())

@@ -73,6 +73,10 @@ class Agent:
     fast_value_map: ClassVar[bool] = False
     """True when ``value_map`` costs about one small product per axis (a linear critic on a
     separable grid), so a viewer may draw it at a fine resolution."""
+    actor_updates: int = 0
+    """How many times the agent has updated its actor so far (cumulative; an actor-critic
+    increments it at every actor update). The runner writes each trial's increment to the
+    CSV (THESIS-AC M7); agents without a separate actor leave it at 0."""
 
     def __init__(self, task: TaskSpec, params: dict[str, Any], rng: np.random.Generator) -> None:
         self.task = task
@@ -148,6 +152,12 @@ class Agent:
     def greedy_action(self, s: np.ndarray) -> np.ndarray:
         """The action without exploration at ``s`` (no side effects, see the module rules)."""
         raise NotImplementedError(f"agent {self.name} has no greedy action")
+
+    def actor_parameters(self) -> np.ndarray | None:
+        """The actor's parameter vector ϑ (read only, no copy needed), for the divergence
+        test (THESIS-AC M6: non-finite or ‖ϑ‖∞ > 10³); ``None`` if the agent has no
+        explicit actor parameters."""
+        return None
 
     # -- what a viewer shows -----------------------------------------------------------
     def value_map(self, axes: Sequence[np.ndarray | float]) -> np.ndarray | None:

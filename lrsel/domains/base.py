@@ -33,7 +33,9 @@ class Domain:
     """One domain: ``physics`` (a dm_control ``Physics`` subclass with the task-state
     accessors), ``state_dim``/``action_dim`` of its tasks, ``drive_joints`` (where drive
     friction and rotor inertia act), ``required`` MJCF elements by kind, its own model
-    ``effects`` and its ``reference`` recipe."""
+    ``effects``, its ``reference`` recipe and ``swings``: the number of swings of a trial's
+    state trajectory (rows s(0)..s(T)), ``None`` where not defined for that trajectory; the
+    field is ``None`` for a domain without swings."""
 
     name: str
     physics: type
@@ -43,6 +45,7 @@ class Domain:
     required: dict[str, tuple[str, ...]]
     effects: tuple[Effect, ...] = field(default=())
     reference: ReferenceRecipe | None = None
+    swings: Callable[[Any], int | None] | None = None
 
     def model_problem(self, spec: TaskSpec) -> str | None:
         """Why the task's model does not fit this domain (missing elements, wrong sizes), or

@@ -54,6 +54,13 @@ def _reference_seeds(problem) -> tuple[dict, dict]:
     return {name: (R, U) for name, (R, _, _, U) in swings.items()}, extra
 
 
+def _swings(states: np.ndarray) -> int | None:
+    """The swing count M5 of a trial's states (``pendulum_swings.count_swings``)."""
+    from lrsel.domains.pendulum_swings import count_swings
+
+    return count_swings(states[:, 0], states[:, 1])
+
+
 def _value_iteration_check(problem, optimum: float, grid=None) -> dict:
     """Grid value iteration on the same control step: an independent optimum."""
     from lrsel.reference.value_iteration import value_iteration
@@ -92,4 +99,5 @@ DOMAIN = Domain(
         ilqr={"max_iter": 200, "tol": 1e-8},
         cross_check=_value_iteration_check,
     ),
+    swings=_swings,
 )

@@ -1,4 +1,5 @@
-"""Heuristic pendulum swing-ups, each followed by an LQR catch near upright.
+"""Heuristic pendulum swing-ups, each followed by an LQR catch near upright, and the swing
+count of a trajectory (``count_swings``, THESIS-AC metric M5).
 
 Families (their free parameters searched on the MuJoCo model, so they are good heuristics):
   * bang-bang with one or two reversals: u = σ u_max, then −σ u_max from step t1, then
@@ -20,6 +21,25 @@ from lrsel.reference.problem import TrialProblem
 from lrsel.rewards import wrap_angle
 
 CATCH_ANGLES = (0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.4)  # θ_c in rad
+SWING_TOP = 0.3  # rad: a swing-up has arrived once |θ| < this
+SWING_DEAD_BAND = 0.5  # rad/s: |ω| below this is neither direction (jitter at rest)
+
+
+def count_swings(theta: np.ndarray, omega: np.ndarray) -> int | None:
+    """Swings of a trajectory θ(k), ω(k) (rad, rad/s; from the trial's start) before it
+    first comes within ``SWING_TOP`` of upright: 1 + the number of reversals of ω, where a
+    reversal is ω going from above +0.5 rad/s to below −0.5 rad/s or back (the dead band
+    ignores jitter at rest). A pull to one side and a reversal to the top counts 2 (Fig.
+    6-3's description). ``None`` if the trajectory never comes near the top: the count of
+    a swing-up that did not happen is not defined. THESIS-AC §0.6, M5 (the thesis itself
+    does not define a swing)."""
+    near = np.flatnonzero(np.abs(wrap_angle(np.asarray(theta, dtype=float))) < SWING_TOP)
+    if near.size == 0:
+        return None
+    w = np.asarray(omega, dtype=float)[: near[0]]
+    direction = np.sign(w) * (np.abs(w) > SWING_DEAD_BAND)
+    signs = direction[direction != 0]
+    return 1 + int(np.count_nonzero(signs[1:] != signs[:-1]))
 
 
 def upright_lqr(problem: TrialProblem) -> np.ndarray:

@@ -268,7 +268,7 @@ class RerunRecorder(RunObserver):
         records = [r for _, r in batch]
         lengths = [len(r.rewards) for r in records]
         steps = batch[0][0] + np.arange(sum(lengths))
-        trials = np.repeat([r.trial for r in records], lengths)
+        trials = np.repeat([r.trial + 1 for r in records], lengths)  # numbered from 1
         idx = self._indexes(steps, trials)
 
         def cat(field: str) -> np.ndarray:
@@ -341,7 +341,7 @@ class RerunRecorder(RunObserver):
         rec = self.rec
         rec.set_time("step", sequence=max(self._step0 - 1, 0))
         rec.set_time("sim_time", duration=self._step0 * self.period_ns)
-        rec.set_time("trial", sequence=max(trial, 0))
+        rec.set_time("trial", sequence=trial + 1)  # the initial agent's maps: trial 0
         self._log_maps(trial, agent)
         self._last_map_seconds = time.perf_counter() - t0
         self.map_seconds += self._last_map_seconds
@@ -381,7 +381,7 @@ class RerunRecorder(RunObserver):
     def _legend(self, trial: int, rows: list) -> str:
         plane = rows[0][2]
         (x, y), (ux, uy) = plane.names, plane.units
-        when = "of the initial agent" if trial < 0 else f"after trial {trial}"
+        when = "of the initial agent" if trial < 0 else f"after trial {trial + 1}"
         scaled = f" (its ruler in {plane.y_factor:g} {uy})" if plane.y_factor != 1 else ""
         lines = [
             f"## Maps {when}, over {plane.label}",

@@ -14,8 +14,6 @@ A record is used only while its fingerprint matches the current model, task and 
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 SHIPPED_DIR = Path(__file__).resolve().parent / "data"
@@ -79,16 +77,9 @@ def ship(record: dict) -> Path:
 
 
 def _write(record: dict, path: Path, indent: int | None) -> Path:
-    """Write strict JSON to a temporary file beside ``path``, then ``os.replace`` it."""
+    """Write strict JSON (``lrsel.records.write_json``: atomic, no NaN/Infinity)."""
+    from lrsel.records import write_json
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
-    separators = (",", ":") if indent is None else None
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(record, fh, indent=indent, separators=separators, allow_nan=False)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_json(path, record, indent)
     return path
