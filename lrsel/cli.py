@@ -1,4 +1,5 @@
-"""Command line: ``lrsel list``, ``run``, ``plot``, ``mismatch`` and ``reference``.
+"""Command line: ``lrsel list``, ``run``, ``plot``, ``compare``, ``mismatch``, ``reference``
+and ``render``.
 
 Exit codes: 0 done; 1 a repetition failed (the others finished) or results could not be
 written; 2 bad input (one line, nothing written); 130/143 stopped by SIGINT/SIGTERM
@@ -263,15 +264,46 @@ def end_of_run_lines(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def _run_folders(paths: list[str]) -> list[Path]:
+    """The run folders named, or found beneath the folders named (a sweep)."""
+    from lrsel.results import find_runs
+
+    for d in paths:
+        if not Path(d).is_dir():
+            raise UserError(f"{d} is not a run folder (no rep-*.csv files)")
+    return find_runs(paths)
+
+
 def cmd_plot(args: argparse.Namespace) -> int:
     from lrsel.plotting import plot_runs
 
-    for d in args.runs:
-        if not Path(d).is_dir() or not any(Path(d).glob("rep-*.csv")):
-            raise UserError(f"{d} is not a run folder (no rep-*.csv files)")
-    if args.labels and len(args.labels) != len(args.runs):
-        raise UserError(f"--labels needs {len(args.runs)} names, got {len(args.labels)}")
-    print(plot_runs(args.runs, Path(args.out), args.labels, args.title, args.normalised))
+    runs = _run_folders(args.runs)
+    if args.labels and len(args.labels) != len(runs):
+        raise UserError(f"--labels needs {len(runs)} names (one per run), got {len(args.labels)}")
+    print(plot_runs(runs, Path(args.out), args.labels, args.title, args.normalised))
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from lrsel.plotting import plot_compare
+    from lrsel.records import atomic_write_text, check_writable, write_csv
+    from lrsel.results import COMPARE_COLUMNS, compare_markdown, compare_rows
+
+    table = Path(args.table)
+    if table.suffix != ".csv":
+        raise UserError(f"--table expects a .csv file name, got {args.table!r}")
+    if args.out and Path(args.out).suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise UserError(f"--out expects a .png, .pdf or .svg file, got {args.out!r}")
+    check_writable(table.parent)
+    rows = compare_rows(_run_folders(args.runs), args.labels)
+    write_csv(table, COMPARE_COLUMNS, [[r[c] for c in COMPARE_COLUMNS] for r in rows])
+    markdown = compare_markdown(rows)
+    atomic_write_text(table.with_suffix(".md"), markdown)
+    print(markdown, end="")
+    print(f"lrsel compare: wrote {table} and {table.with_suffix('.md')}", file=sys.stderr)
+    if args.out:
+        print(f"lrsel compare: wrote {plot_compare(rows, Path(args.out), args.title)}",
+              file=sys.stderr)  # fmt: skip
     return 0
 
 
@@ -389,7 +421,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "plot", help="learning curves of one or more runs with 95%% confidence bands"
     )
-    p.add_argument("runs", nargs="+", help="run folders written by 'lrsel run'")
+    p.add_argument(
+        "runs", nargs="+",
+        help="run folders written by 'lrsel run', or folders holding run folders (a sweep)",
+    )  # fmt: skip
     p.add_argument("--out", required=True, help="figure file (.png, .pdf, .svg)")
     p.add_argument("--labels", nargs="+", help="legend entries, one per run")
     p.add_argument("--title", default="", help="figure title")
@@ -398,6 +433,24 @@ def build_parser() -> argparse.ArgumentParser:
         help="plot (R - R_zero)/(R_opt - R_zero) against the cached reference (lrsel reference)",
     )  # fmt: skip
     p.set_defaults(func=cmd_plot)
+
+    p = sub.add_parser(
+        "compare",
+        help="one table (CSV and Markdown) comparing runs: final return with 95%% CI, "
+        "normalised score, time to 90%%, success, greedy score; optionally one figure",
+    )
+    p.add_argument(
+        "runs", nargs="+", metavar="RUN_DIR",
+        help="run folders, or folders holding run folders (a sweep: every run beneath it)",
+    )  # fmt: skip
+    p.add_argument(
+        "--table", default="compare.csv",
+        help="table file (default compare.csv); the Markdown version goes beside it (.md)",
+    )  # fmt: skip
+    p.add_argument("--out", metavar="FIG.png", help="also draw the comparison (.png, .pdf, .svg)")
+    p.add_argument("--labels", nargs="+", help="names of the runs, one per run found")
+    p.add_argument("--title", default="", help="figure title")
+    p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser(
         "mismatch",

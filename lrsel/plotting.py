@@ -119,31 +119,12 @@ def _repetitions(run_dir: Path, summary: dict | None) -> dict[str, np.ndarray]:
     return read_repetitions(run_dir, reps, None if summary is None else summary.get("trials"))
 
 
-def plot_runs(
-    run_dirs: Sequence[Path],
-    out: Path,
-    labels: Sequence[str] | None = None,
-    title: str = "",
-    normalised: bool = False,
-) -> Path:
-    """Mean return per trial with its 95 % confidence band for each run, one figure.
-
-    The lower x axis counts trials; the upper one shows the interaction time (min) of the
-    first run. With a cached optimal-control reference (``lrsel reference``) the optimum and
-    the zero policy are drawn as reference lines; ``normalised`` plots the score
-    (R − R_zero)/(R_opt − R_zero) instead of the return (it needs the reference).
-    """
-    out = Path(out)
-    check_writable(out.parent)
-    import matplotlib
-
+def _curves(ax, run_dirs: Sequence[Path], labels, normalised: bool):
+    """Draw each run's mean curve with its 95 % band on ``ax``; return (trials, minutes)
+    of the first run (for the interaction-time axis), or None."""
     from lrsel.experiment import normalised_returns
     from lrsel.reference.compute import cached_reference
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4.2))
     first_time = None
     for i, run_dir in enumerate(map(Path, run_dirs)):
         summary = _summary(run_dir)
@@ -151,7 +132,7 @@ def plot_runs(
         label, period = _run_label(run_dir, summary)
         if labels:
             label = labels[i]
-        trials = reps["trial"][0] + 1
+        trials = reps["trial"][0]  # numbered from 1, as in the CSV files
         values = reps["return"]
         ref = None if summary is None else cached_reference(summary["task"], summary["variant"])
         if normalised:
@@ -176,9 +157,6 @@ def plot_runs(
     ax.set_ylabel(SCORE_LABEL if normalised else RETURN_LABEL)
     readable_ticks(ax)
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower right")
-    if title:
-        ax.set_title(title)
     if first_time is not None and len(first_time[0]) > 1:
         t, m = first_time
         top = ax.secondary_xaxis(
@@ -186,6 +164,12 @@ def plot_runs(
             functions=(lambda x: np.interp(x, t, m), lambda y: np.interp(y, m, t)),
         )
         top.set_xlabel("interaction time (min)")
+    return first_time
+
+
+def _save(fig, out: Path) -> Path:
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
@@ -198,3 +182,81 @@ def plot_runs(
     finally:
         plt.close(fig)
     return out
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_runs(
+    run_dirs: Sequence[Path],
+    out: Path,
+    labels: Sequence[str] | None = None,
+    title: str = "",
+    normalised: bool = False,
+) -> Path:
+    """Mean return per trial with its 95 % confidence band for each run, one figure.
+
+    The lower x axis counts trials (from 1, as the CSV files); the upper one shows the
+    interaction time (min) of the first run. With an optimal-control reference (shipped
+    for the nominal tasks, or ``lrsel reference``) the optimum and the zero policy are drawn
+    as reference lines; ``normalised`` plots the score (R − R_zero)/(R_opt − R_zero)
+    instead of the return (it needs the reference).
+    """
+    out = Path(out)
+    check_writable(out.parent)
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    _curves(ax, run_dirs, labels, normalised)
+    ax.legend(loc="lower right")
+    if title:
+        ax.set_title(title)
+    return _save(fig, out)
+
+
+def plot_compare(rows: Sequence[dict], out: Path, title: str = "") -> Path:
+    """``lrsel compare``'s figure: the learning curves of the compared runs (mean return
+    per trial, 95 % bands; left) and, per run, the final return of the exploring learning
+    trials and the greedy return after learning, each with its 95 % interval (right).
+    ``rows``: ``lrsel.results.compare_rows``."""
+    out = Path(out)
+    check_writable(out.parent)
+    plt = _pyplot()
+    fig, (ax, bx) = plt.subplots(
+        1, 2, figsize=(11, max(4.2, 1.2 + 0.45 * len(rows))), width_ratios=(3, 2)
+    )
+    labels = [r["label"] for r in rows]
+    _curves(ax, [r["run"] for r in rows], labels, False)
+    ax.legend(loc="lower right", fontsize="small")
+    y = np.arange(len(rows))
+    for key, dy, marker, name in (
+        ("final_return", -0.15, "o", "exploring, last 10 % of trials"),
+        ("greedy_return", 0.15, "s", "greedy, after learning"),
+    ):
+        pts = [(i, r) for i, r in enumerate(rows) if r.get(key) is not None]
+        if not pts:
+            continue
+        xs = np.array([r[key] for _, r in pts])
+        lo = np.array([np.nan if r[f"{key}_ci95_low"] is None else r[f"{key}_ci95_low"]
+                       for _, r in pts])  # fmt: skip
+        hi = np.array([np.nan if r[f"{key}_ci95_high"] is None else r[f"{key}_ci95_high"]
+                       for _, r in pts])  # fmt: skip
+        err = np.nan_to_num(np.vstack([xs - lo, hi - xs]))
+        bx.errorbar(xs, y[[i for i, _ in pts]] + dy, xerr=err, fmt=marker, capsize=3, label=name)
+    bx.set_yticks(y, labels, fontsize="small")
+    bx.invert_yaxis()
+    bx.set_xlabel(RETURN_LABEL)
+    bx.set_ylabel("run")
+    from matplotlib.ticker import MaxNLocator
+
+    bx.xaxis.set_major_locator(MaxNLocator(nbins=4, steps=[1, 2, 2.5, 5, 10]))
+    bx.grid(alpha=0.3, axis="x")
+    bx.legend(loc="lower right", fontsize="small")
+    if title:
+        fig.suptitle(title)
+    return _save(fig, out)

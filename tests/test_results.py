@@ -323,3 +323,132 @@ def test_repetition_returns_learning_rows_and_evaluations():
     assert [r[:2] for r in result.evaluations] == [(2, 1), (3, 1)]
     # the zero policy: its greedy trials are its learning trials
     assert result.evaluations[0][2] == result.rows[0][1]
+
+
+# -- the loader and lrsel compare -----------------------------------------------------------
+def write_run(out: Path, config: RunConfig) -> None:
+    """A run folder written in this process by the runner's own writers."""
+    from lrsel.experiment import run_config_record
+    from lrsel.runs import Run, claim_folder, write_repetition, write_summary
+
+    run = Run(config, out)
+    claim_folder(out, run.fingerprint, run.configuration)
+    for rep in range(config.reps):
+        res = repetition(config, rep)
+        record = run_config_record(config, rep) | {"kind": "learn", "fingerprint": run.fingerprint}
+        write_repetition(run, rep, res.rows, record, None, res.evaluations)
+    write_summary(run)
+
+
+def test_loader_round_trip(tmp_path):
+    from lrsel.results import load_run, load_runs, to_numpy
+
+    config = RunConfig(PEND, "zero", {}, trials=3, reps=2, seed=4, eval_trials=2)
+    write_run(tmp_path / "r", config)
+    rows = load_run(tmp_path / "r")
+    expected = []
+    for rep in (0, 1):
+        for row in repetition(config, rep).rows:
+            d = dict(zip(ROW_COLUMNS, row, strict=True))
+            d["reached_top"] = d["reached_top"]
+            d["swings"] = None if d["swings"] == "" else d["swings"]
+            expected.append(d | {"task": PEND, "variant": "nominal", "agent": "zero",
+                                 "rep": rep, "seed": 4, "run": str(tmp_path / "r")})  # fmt: skip
+    skip_wall = [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+    assert skip_wall == [{k: v for k, v in r.items() if k != "wall_s"} for r in expected]
+    assert all(type(r["trial"]) is int and type(r["return"]) is float for r in rows)
+    ev = load_run(tmp_path / "r", "eval")
+    assert [(r["rep"], r["trial"], r["eval_trial"]) for r in ev] == [
+        (0, 3, 1), (0, 3, 2), (1, 3, 1), (1, 3, 2)
+    ]  # fmt: skip
+    agg = load_run(tmp_path / "r", "aggregate")
+    assert [r["trial"] for r in agg] == [1, 2, 3] and {r["rep"] for r in agg} == {None}
+    array = to_numpy(rows)
+    assert array["return"].tolist() == [r["return"] for r in rows]
+    assert array.dtype["trial"] == np.int64 and array.dtype["swings"] == np.float64
+    assert np.isnan(array["swings"]).all()  # the zero action never swings up
+    assert array["agent"].tolist() == ["zero"] * 6
+    # a folder of runs (a sweep) reads as all of them
+    write_run(tmp_path / "sweep" / "p1", config)
+    write_run(tmp_path / "sweep" / "nested" / "p2", RunConfig(PEND, "zero", {}, trials=2))
+    both = load_runs(tmp_path / "sweep")
+    assert sorted({r["run"] for r in both}) == [
+        str(tmp_path / "sweep" / "nested" / "p2"), str(tmp_path / "sweep" / "p1")
+    ]  # fmt: skip
+    assert len(both) == 6 + 2
+
+
+def test_loader_to_pandas(tmp_path):
+    pd = pytest.importorskip("pandas")
+    from lrsel.results import load_run
+
+    write_run(tmp_path / "r", RunConfig(PEND, "zero", {}, trials=2))
+    df = load_run(tmp_path / "r", format="pandas")
+    assert isinstance(df, pd.DataFrame) and list(df["trial"]) == [1, 2]
+
+
+def t_interval(x: np.ndarray) -> tuple[float, float]:
+    from scipy import stats
+
+    half = stats.t.ppf(0.975, len(x) - 1) * np.std(x, ddof=1) / np.sqrt(len(x))
+    return float(np.mean(x) - half), float(np.mean(x) + half)
+
+
+@pytest.mark.slow
+def test_compare_table_against_the_csv_files(tmp_path):
+    spec = load_spec(PEND)
+    for name, sigma in (("a", 1.0), ("b", 0.5)):
+        params = agent_class("vgbp-lstd").resolve_params(spec, {"sigma": sigma})
+        config = RunConfig(PEND, "vgbp-lstd", params, trials=10, reps=2, seed=1, eval_trials=2)
+        write_run(tmp_path / "sweep" / name, config)
+    out = lrsel("compare", "sweep", "--table", "t.csv", "--out", "fig.png", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    table = read_csv(tmp_path / "t.csv")
+    from lrsel.results import COMPARE_COLUMNS
+
+    assert list(table[0]) == list(COMPARE_COLUMNS) and len(table) == 2
+    assert (tmp_path / "fig.png").read_bytes()[:4] == b"\x89PNG"
+    md = (tmp_path / "t.md").read_text()
+    assert md.count("\n| vgbp-lstd sigma=") == 2 and md == out.stdout
+    ref = json.loads(Path("lrsel/reference/data/pendulum-swingup__nominal.json").read_text())
+    opt, zero = ref["summary"]["optimum_return"], ref["summary"]["zero_return"]
+    for row, name, sigma in zip(table, ("a", "b"), ("1", "0.5"), strict=True):
+        assert row["differs"] == f"sigma={sigma}" and row["agent"] == "vgbp-lstd"
+        reps = [read_csv(tmp_path / "sweep" / name / f"rep-00{r}.csv") for r in (0, 1)]
+        R = np.array([[float(x["return"]) for x in rows] for rows in reps])  # (2, 10)
+        tail = R[:, -1:]  # the last 10 % of 10 trials: one trial
+        final = tail.mean()
+        lo, hi = t_interval(tail.mean(axis=1))
+        assert float(row["final_return"]) == pytest.approx(final, rel=1e-12)
+        assert float(row["final_return_ci95_low"]) == pytest.approx(lo, rel=1e-9)
+        assert float(row["final_return_ci95_high"]) == pytest.approx(hi, rel=1e-9)
+        norm = (final - zero) / (opt - zero)
+        assert float(row["final_normalised_score"]) == pytest.approx(norm, rel=1e-9)
+        curve = R.mean(axis=0)
+        target = curve[0] + 0.9 * (final - curve[0])
+        reached = curve >= target if final >= curve[0] else curve <= target
+        assert int(row["trials_to_90pct"]) == int(np.argmax(reached)) + 1
+        assert float(row["interaction_s_to_90pct"]) == pytest.approx(
+            (int(np.argmax(reached)) + 1) * 100 * 0.03
+        )
+        S = np.array([[float(x["success"]) for x in rows] for rows in reps])
+        assert float(row["final_success_rate"]) == S[:, -1:].mean()
+        ev = [read_csv(tmp_path / "sweep" / name / f"eval-00{r}.csv") for r in (0, 1)]
+        G = np.array([[float(x["return"]) for x in rows] for rows in ev])  # (2 reps, 2 trials)
+        assert float(row["greedy_return"]) == pytest.approx(G.mean(), rel=1e-12)
+        glo, ghi = t_interval(G.mean(axis=1))
+        assert float(row["greedy_return_ci95_low"]) == pytest.approx(glo, rel=1e-9)
+        gnorm = (G.mean() - zero) / (opt - zero)
+        assert float(row["greedy_normalised_score"]) == pytest.approx(gnorm, rel=1e-9)
+
+
+def test_compare_refuses_what_is_not_a_run(tmp_path):
+    (tmp_path / "empty").mkdir()
+    for args, message in (
+        (("compare", "nowhere"), "nowhere is not a run folder"),
+        (("compare", "empty"), "empty holds no run folder"),
+        (("compare", "empty", "--table", "x.txt"), "--table expects a .csv"),
+    ):
+        out = lrsel(*args, cwd=tmp_path)
+        assert out.returncode == 2 and out.stderr.count("\n") == 1, out.stderr
+        assert message in out.stderr
