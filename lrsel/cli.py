@@ -245,7 +245,8 @@ def end_of_run_lines(summary: dict) -> str:
     lines = []
     if s.get("greedy_return") is not None:
         lines.append(
-            f"learned (greedy) policy, {s['greedy_trials']} trials after learning: return "
+            f"learned (greedy) policy, {s['greedy_trials']} trial"
+            f"{'s' if s['greedy_trials'] != 1 else ''} after learning: return "
             f"{s['greedy_return']:.1f} ({_ci(s['greedy_return_ci95'])}), normalised score "
             f"{_number(s.get('greedy_normalised_score'), '.3f')}, success "
             f"{100 * s['greedy_success_rate']:.0f}%"

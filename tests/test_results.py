@@ -452,3 +452,26 @@ def test_compare_refuses_what_is_not_a_run(tmp_path):
         out = lrsel(*args, cwd=tmp_path)
         assert out.returncode == 2 and out.stderr.count("\n") == 1, out.stderr
         assert message in out.stderr
+
+
+def test_the_readmes_recording_reader_gives_back_the_run(tmp_path):
+    from lrsel.inspect.recording import RerunRecorder
+    from lrsel.inspect.sinks import Sink
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    blocks = readme.split("```python\n")
+    (code,) = [b.split("```")[0] for b in blocks if "def rrd_table" in b]
+    namespace: dict = {}
+    exec(compile(code, "README.md", "exec"), namespace)  # the README's code, as printed
+    path = tmp_path / "run.rrd"
+    rows = run_repetition(RunConfig(PEND, "random", {}, trials=2, seed=3), 0,
+                          observer=RerunRecorder(Sink("file", str(path))))  # fmt: skip
+    steps = namespace["rrd_table"](path)
+    curve = namespace["rrd_table"](path, ["/trial/return"])
+    assert [r["/trial/return"] for r in curve] == [row[1] for row in rows]
+    assert [r["trial"] for r in curve] == [row[0] for row in rows]  # numbered from 1 too
+    assert len(steps) == sum(row[3] for row in rows)
+    for row in rows:
+        rewards = [r["/reward"] for r in steps if r["trial"] == row[0]]
+        assert math.fsum(rewards) == pytest.approx(row[1], rel=1e-12)
+    assert all(abs(r["/state/theta"]) <= np.pi for r in steps)
