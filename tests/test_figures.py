@@ -147,3 +147,20 @@ def test_the_checker_catches_colliding_ticks():
     fig.tight_layout()
     with pytest.raises(AssertionError, match="collide"):
         assert_readable(fig)
+
+
+def test_compare_figure_is_readable(tmp_path, figures):
+    from lrsel.plotting import plot_compare
+    from lrsel.results import compare_rows
+
+    for agent in ("zero", "random"):
+        args = ["run", "pendulum-swingup", "--agent", agent, "--trials", "12", "--reps", "2"]
+        assert main([*args, "--workers", "1", "--quiet", "--out", str(tmp_path / agent)]) == 0
+    rows = compare_rows([tmp_path / "zero", tmp_path / "random"])
+    assert [r["greedy_return"] is None for r in rows] == [False, True]  # random: no greedy
+    plot_compare(rows, tmp_path / "compare.png")
+    (fig,) = figures
+    curves, per_run = fig.axes[:2]
+    assert curves.get_xlabel() == "trial number"
+    assert per_run.get_xlabel() == "return per trial (sum of rewards)"
+    assert [t.get_text() for t in per_run.get_yticklabels()] == ["zero", "random"]
