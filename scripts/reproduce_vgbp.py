@@ -23,6 +23,7 @@ from lrsel.agents import agent_class
 from lrsel.analysis import read_repetitions
 from lrsel.experiment import RunConfig, run_experiment
 from lrsel.plotting import plot_runs
+from lrsel.records import write_json
 from lrsel.spec import load_spec
 
 PEND, ARM = "pendulum-swingup", "arm-regulator"
@@ -294,7 +295,7 @@ def main() -> None:
             plot_runs(dirs, figures / fig, labels)
             print(f"wrote {figures / fig}")
     measured = {n: metrics(args.out / n) for n in results}
-    (args.out / "results.json").write_text(json.dumps(measured, indent=2))
+    write_json(args.out / "results.json", measured)  # strict JSON: null, never NaN
     report = Path("docs/results/vgbp.md")
     write_report(measured, report)
     print(f"wrote {report}")

@@ -17,7 +17,6 @@ are listed in ``lrsel.inspect``.
 
 from __future__ import annotations
 
-import json
 import math
 import time
 
@@ -30,6 +29,7 @@ from lrsel.inspect.bodies import BodyPoses, Shape, body_shapes, system_view
 from lrsel.inspect.heatmaps import MapPlane, map_plane, policy_map, trajectory_strips, value_map
 from lrsel.inspect.layout import BAR_ROWS, blueprint, map_frame
 from lrsel.inspect.sinks import Sink, listening, warn
+from lrsel.records import json_text
 from lrsel.spec import load_spec
 
 __all__ = ["AUTO_BUDGET", "RerunRecorder", "recording_name"]
@@ -181,7 +181,7 @@ class RerunRecorder(RunObserver):
 
     def _log_static(self, config, rep: int, env) -> None:
         rec, spec = self.rec, self.spec
-        text = json.dumps(run_config_record(config, rep), indent=2, default=str)
+        text = json_text(run_config_record(config, rep))
         doc = f"# {recording_name(config, rep)}\n\n```json\n{text}\n```\n"
         rec.log("/config", rr.TextDocument(doc, media_type=rr.MediaType.MARKDOWN), static=True)
         envelope = {"aggregation_policy": "MinMax"}  # zoomed out (or per trial): the extremes
