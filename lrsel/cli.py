@@ -1,4 +1,5 @@
-"""Command line: ``lrsel list``, ``run``, ``plot``, ``mismatch`` and ``reference``.
+"""Command line: ``lrsel list``, ``run``, ``plot``, ``compare``, ``mismatch``, ``reference``
+and ``render``.
 
 Exit codes: 0 done; 1 a repetition failed (the others finished) or results could not be
 written; 2 bad input (one line, nothing written); 130/143 stopped by SIGINT/SIGTERM
@@ -179,7 +180,7 @@ def _rerun_factory(sink, every: int | None, force: bool = False):
 
 def cmd_run(args: argparse.Namespace) -> int:
     from lrsel.agents import agent_class
-    from lrsel.experiment import RunConfig
+    from lrsel.experiment import DEFAULT_EVAL_TRIALS, RunConfig, has_greedy_action
     from lrsel.jobs import Job, JobRunner, RunStopped
     from lrsel.runs import Run, check_folder, write_summary
     from lrsel.spec import load_spec
@@ -187,13 +188,22 @@ def cmd_run(args: argparse.Namespace) -> int:
     spec = load_spec(args.task)
     cls = agent_class(args.agent)
     _at_least(1, trials=args.trials, reps=args.reps, workers=args.workers)
-    _at_least(0, seed=args.seed)
+    _at_least(1, eval_every=args.eval_every)
+    _at_least(0, seed=args.seed, eval_trials=args.eval_trials)
+    eval_trials = DEFAULT_EVAL_TRIALS if args.eval_trials is None else args.eval_trials
+    if args.eval_every is not None and eval_trials == 0:
+        raise UserError("--eval-every needs --eval-trials of at least 1")
+    if args.eval_trials is None and not has_greedy_action(args.agent):
+        eval_trials = 0  # nothing to evaluate by default (e.g. random)
+    elif eval_trials > 0 and not has_greedy_action(args.agent):
+        raise UserError(f"agent {args.agent} has no greedy action to evaluate; drop --eval-*")
     _check_variants(args.task, [args.variant])
     params = cls.resolve_params(spec, _parse_sets(args.set))
     _check_agent(cls, spec, params)
     config = RunConfig(
-        args.task, args.agent, params, args.variant, args.trials, args.reps, args.seed
-    )
+        args.task, args.agent, params, args.variant, args.trials, args.reps, args.seed,
+        eval_every=args.eval_every or 0, eval_trials=eval_trials,
+    )  # fmt: skip
     sink, rerun_every, rerun_rep = _rerun_options(args, config.reps)
     out = _out_folder(args, f"{spec.name}_{args.agent}")
     run = Run(config, out, "learn-save-agent" if args.save_agents else "learn")
@@ -211,27 +221,90 @@ def cmd_run(args: argparse.Namespace) -> int:
         return _stopped(args, out, stop)
     summary = write_summary(run)
     if "final_return" in summary:
-        lo, hi = summary["final_return_ci95"]
-        print(
-            f"final return {summary['final_return']:.1f} (95% CI {lo:.1f} .. {hi:.1f}), "
-            f"90% of learning after {summary['trials_to_90pct']} trials "
-            f"({summary['interaction_s_to_90pct']:.0f} s), "
-            f"success {100 * summary['final_success_rate']:.0f}%",
-            file=sys.stderr,
-        )
+        print(end_of_run_lines(summary), file=sys.stderr)
     print(out)
     return _report_failures(args, outcome.failures, out / "summary.json")
+
+
+def _number(value, fmt: str, none: str = "n/a") -> str:
+    return none if value is None else format(value, fmt)
+
+
+def _ci(pair) -> str:
+    lo, hi = pair
+    if lo is None or hi is None:
+        return "95% CI n/a with one repetition"
+    return f"95% CI {lo:.1f} .. {hi:.1f}"
+
+
+def end_of_run_lines(summary: dict) -> str:
+    """What ``lrsel run`` reports at the end: the greedy policy learned (when evaluated) and
+    the exploring learning trials, each labelled."""
+    s = summary
+    tail = s["final_trials"]
+    lines = []
+    if s.get("greedy_return") is not None:
+        lines.append(
+            f"learned (greedy) policy, {s['greedy_trials']} trial"
+            f"{'s' if s['greedy_trials'] != 1 else ''} after learning: return "
+            f"{s['greedy_return']:.1f} ({_ci(s['greedy_return_ci95'])}), normalised score "
+            f"{_number(s.get('greedy_normalised_score'), '.3f')}, success "
+            f"{100 * s['greedy_success_rate']:.0f}%"
+        )
+    lines.append(
+        f"exploring learning trials, last {tail}: return {s['final_return']:.1f} "
+        f"({_ci(s['final_return_ci95'])}), normalised score "
+        f"{_number(s.get('final_normalised_score'), '.3f')}, success "
+        f"{100 * s['final_success_rate']:.0f}%; 90% of learning after trial "
+        f"{s['trials_to_90pct']} ({s['interaction_s_to_90pct']:.0f} s of interaction)"
+    )
+    for key in ("greedy_score_reason", "normalised_score_reason"):
+        if s.get(key) and "eval_trials = 0" not in s[key]:
+            lines.append(f"normalised score n/a: {s[key]}")
+            break
+    return "\n".join(lines)
+
+
+def _run_folders(paths: list[str]) -> list[Path]:
+    """The run folders named, or found beneath the folders named (a sweep)."""
+    from lrsel.results import find_runs
+
+    for d in paths:
+        if not Path(d).is_dir():
+            raise UserError(f"{d} is not a run folder (no rep-*.csv files)")
+    return find_runs(paths)
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
     from lrsel.plotting import plot_runs
 
-    for d in args.runs:
-        if not Path(d).is_dir() or not any(Path(d).glob("rep-*.csv")):
-            raise UserError(f"{d} is not a run folder (no rep-*.csv files)")
-    if args.labels and len(args.labels) != len(args.runs):
-        raise UserError(f"--labels needs {len(args.runs)} names, got {len(args.labels)}")
-    print(plot_runs(args.runs, Path(args.out), args.labels, args.title, args.normalised))
+    runs = _run_folders(args.runs)
+    if args.labels and len(args.labels) != len(runs):
+        raise UserError(f"--labels needs {len(runs)} names (one per run), got {len(args.labels)}")
+    print(plot_runs(runs, Path(args.out), args.labels, args.title, args.normalised))
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from lrsel.plotting import plot_compare
+    from lrsel.records import atomic_write_text, check_writable, write_csv
+    from lrsel.results import COMPARE_COLUMNS, compare_markdown, compare_rows
+
+    table = Path(args.table)
+    if table.suffix != ".csv":
+        raise UserError(f"--table expects a .csv file name, got {args.table!r}")
+    if args.out and Path(args.out).suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise UserError(f"--out expects a .png, .pdf or .svg file, got {args.out!r}")
+    check_writable(table.parent)
+    rows = compare_rows(_run_folders(args.runs), args.labels)
+    write_csv(table, COMPARE_COLUMNS, [[r[c] for c in COMPARE_COLUMNS] for r in rows])
+    markdown = compare_markdown(rows)
+    atomic_write_text(table.with_suffix(".md"), markdown)
+    print(markdown, end="")
+    print(f"lrsel compare: wrote {table} and {table.with_suffix('.md')}", file=sys.stderr)
+    if args.out:
+        print(f"lrsel compare: wrote {plot_compare(rows, Path(args.out), args.title)}",
+              file=sys.stderr)  # fmt: skip
     return 0
 
 
@@ -333,12 +406,26 @@ def build_parser() -> argparse.ArgumentParser:
         "--save-agents", action="store_true",
         help="keep each repetition's final agent in OUT/rep-NNN.agent (for lrsel render)",
     )  # fmt: skip
+    p.add_argument(
+        "--eval-trials", type=int, metavar="M",
+        help="greedy trials (no exploration, no learning) after learning, and at every "
+        "--eval-every, written to OUT/eval-NNN.csv (default 4 for agents with a greedy "
+        "policy; 0: none)",
+    )  # fmt: skip
+    p.add_argument(
+        "--eval-every", type=int, metavar="N",
+        help="also evaluate the greedy policy after every N learning trials (default: only "
+        "after the last)",
+    )  # fmt: skip
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser(
         "plot", help="learning curves of one or more runs with 95%% confidence bands"
     )
-    p.add_argument("runs", nargs="+", help="run folders written by 'lrsel run'")
+    p.add_argument(
+        "runs", nargs="+",
+        help="run folders written by 'lrsel run', or folders holding run folders (a sweep)",
+    )  # fmt: skip
     p.add_argument("--out", required=True, help="figure file (.png, .pdf, .svg)")
     p.add_argument("--labels", nargs="+", help="legend entries, one per run")
     p.add_argument("--title", default="", help="figure title")
@@ -347,6 +434,24 @@ def build_parser() -> argparse.ArgumentParser:
         help="plot (R - R_zero)/(R_opt - R_zero) against the cached reference (lrsel reference)",
     )  # fmt: skip
     p.set_defaults(func=cmd_plot)
+
+    p = sub.add_parser(
+        "compare",
+        help="one table (CSV and Markdown) comparing runs: final return with 95%% CI, "
+        "normalised score, time to 90%%, success, greedy score; optionally one figure",
+    )
+    p.add_argument(
+        "runs", nargs="+", metavar="RUN_DIR",
+        help="run folders, or folders holding run folders (a sweep: every run beneath it)",
+    )  # fmt: skip
+    p.add_argument(
+        "--table", default="compare.csv",
+        help="table file (default compare.csv); the Markdown version goes beside it (.md)",
+    )  # fmt: skip
+    p.add_argument("--out", metavar="FIG.png", help="also draw the comparison (.png, .pdf, .svg)")
+    p.add_argument("--labels", nargs="+", help="names of the runs, one per run found")
+    p.add_argument("--title", default="", help="figure title")
+    p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser(
         "mismatch",

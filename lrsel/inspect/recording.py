@@ -17,7 +17,6 @@ are listed in ``lrsel.inspect``.
 
 from __future__ import annotations
 
-import json
 import math
 import time
 
@@ -30,6 +29,7 @@ from lrsel.inspect.bodies import BodyPoses, Shape, body_shapes, system_view
 from lrsel.inspect.heatmaps import MapPlane, map_plane, policy_map, trajectory_strips, value_map
 from lrsel.inspect.layout import BAR_ROWS, blueprint, map_frame
 from lrsel.inspect.sinks import Sink, listening, warn
+from lrsel.records import json_text
 from lrsel.spec import load_spec
 
 __all__ = ["AUTO_BUDGET", "RerunRecorder", "recording_name"]
@@ -181,7 +181,7 @@ class RerunRecorder(RunObserver):
 
     def _log_static(self, config, rep: int, env) -> None:
         rec, spec = self.rec, self.spec
-        text = json.dumps(run_config_record(config, rep), indent=2, default=str)
+        text = json_text(run_config_record(config, rep))
         doc = f"# {recording_name(config, rep)}\n\n```json\n{text}\n```\n"
         rec.log("/config", rr.TextDocument(doc, media_type=rr.MediaType.MARKDOWN), static=True)
         envelope = {"aggregation_policy": "MinMax"}  # zoomed out (or per trial): the extremes
@@ -268,7 +268,7 @@ class RerunRecorder(RunObserver):
         records = [r for _, r in batch]
         lengths = [len(r.rewards) for r in records]
         steps = batch[0][0] + np.arange(sum(lengths))
-        trials = np.repeat([r.trial for r in records], lengths)
+        trials = np.repeat([r.trial + 1 for r in records], lengths)  # numbered from 1
         idx = self._indexes(steps, trials)
 
         def cat(field: str) -> np.ndarray:
@@ -341,7 +341,7 @@ class RerunRecorder(RunObserver):
         rec = self.rec
         rec.set_time("step", sequence=max(self._step0 - 1, 0))
         rec.set_time("sim_time", duration=self._step0 * self.period_ns)
-        rec.set_time("trial", sequence=max(trial, 0))
+        rec.set_time("trial", sequence=trial + 1)  # the initial agent's maps: trial 0
         self._log_maps(trial, agent)
         self._last_map_seconds = time.perf_counter() - t0
         self.map_seconds += self._last_map_seconds
@@ -381,7 +381,7 @@ class RerunRecorder(RunObserver):
     def _legend(self, trial: int, rows: list) -> str:
         plane = rows[0][2]
         (x, y), (ux, uy) = plane.names, plane.units
-        when = "of the initial agent" if trial < 0 else f"after trial {trial}"
+        when = "of the initial agent" if trial < 0 else f"after trial {trial + 1}"
         scaled = f" (its ruler in {plane.y_factor:g} {uy})" if plane.y_factor != 1 else ""
         lines = [
             f"## Maps {when}, over {plane.label}",
