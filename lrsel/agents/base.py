@@ -70,6 +70,8 @@ class Agent:
     name: ClassVar[str] = ""
     tags: ClassVar[tuple[str, ...]] = ()
     params: ClassVar[dict[str, Param]] = {}
+    actor_updates: int = 0
+    """Actor updates made so far (cumulative over trials; 0 for agents without an actor)."""
     fast_value_map: ClassVar[bool] = False
     """True when ``value_map`` costs about one small product per axis (a linear critic on a
     separable grid), so a viewer may draw it at a fine resolution."""

@@ -5,6 +5,7 @@ from lrsel.critics.llr_critic import LlrCritic
 from lrsel.critics.lstd import IllConditionedWarning, LstdCritic, LstdSystem
 from lrsel.critics.lstdq import LstdQCritic
 from lrsel.critics.td import TdCritic
+from lrsel.critics.tdq import TdQCritic
 
 __all__ = [
     "Critic",
@@ -14,6 +15,7 @@ __all__ = [
     "LstdCritic",
     "LstdSystem",
     "LstdQCritic",
+    "TdQCritic",
     "LlrCritic",
     "IllConditionedWarning",
 ]

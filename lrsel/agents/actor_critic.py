@@ -1,0 +1,317 @@
+"""Policy-gradient actor-critics on a linear Gaussian policy (thesis chapters 2, 4 and 8).
+
+All share one normalised RBF grid φ for actor and critic ("Actor and critic share the same
+set of basis functions", 4-2-2), the Gaussian policy a ~ 𝒩(ϑᵀφ(s), σ²) of
+:class:`lrsel.policies.GaussianPolicy` (unclipped samples, the environment clips) and
+ϑ₀ = 0 (``policy_init=uniform`` draws ϑ₀ ~ U(action box) per entry, our reading of 8-1's
+"random initializations").
+
+* ``sac``: standard actor-critic (2-42, 2-43, read as ϑ ← ϑ + α_a δ (a − μ) φ(s)). The
+  critic is TD(λ) on V (λ = 0 is eq 2-42), or per-step LSTD(λ) with ``critic=lstd``
+  (the toolbox's actorcriticLSTDLambda; δ is then computed with the LSTD θ). Every step
+  is an actor update.
+* ``vac-lstd``: Algorithm 4.1. LSTD-Q(λ) on [φ; ψ] (per step, Sherman–Morrison); when the
+  angle between the two newest natural gradients w is ≤ ε_angle, ϑ ← ϑ + α_a F w with
+  F = Φ/N (4-5 … 4-9), then A ← η_c A + (1 − η_c) A₀, b ← η_c b, e ← η_c e (4-10) and
+  Φ, N ← η_F Φ, η_F N.
+* ``nac-lstd``: the same critic and test, ϑ ← ϑ + α_a w/‖w‖ (4-17, ``normalise=true``) or
+  α_a w (Algorithm 2.1 line 12, ``normalise=false``), with the forgetting of 4-16.
+* ``vac-td``, ``nac-td``: TD(λ) on [φ; ψ] (:class:`lrsel.critics.TdQCritic`, eq 4-18) in
+  place of LSTD-Q, the same angle test and actor steps (Table 4-4).
+
+Options: ``actor_updates=false`` estimates the gradient at the fixed initial policy (the
+toolbox's NonUpdateVAC; the angle test still runs and nothing is forgotten);
+``record_gradients=true`` keeps every gradient estimate at which the angle test passed and
+each trial's final one (``agent.gradients``, a :class:`lrsel.actors.GradientLog`); with
+``lrsel run --save-agents`` it is in every ``rep-RRR.agent`` file, and
+:func:`gradient_arrays` reads it back. ``actor_updates`` (the attribute) counts the actor
+updates made so far.
+
+Choices the thesis leaves open, documented here:
+* the angle test compares w_{k+1} with w_k (the printed ∠(w_k, w_{k−1}) would test the
+  estimate before the one used); after an update the re-solved w is the next reference;
+* a zero w (the first step) fails the test; no minimum number of steps between updates;
+* η_c of the TD versions forgets w and its trace only (``TdQCritic.forget``);
+* NAC's A₀ and ε_angle are VAC's (10⁻³ I, 1°); SAC's parameters are not in the thesis;
+* with several action components the Fisher estimate is block-diagonal, one block per
+  component (``lrsel.actors.FisherEstimate``);
+* eligibility traces are reset at the start of every trial, all else persists (the thesis'
+  algorithm boxes are continuing, its experiments episodic).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lrsel.actors import AngleTest, FisherEstimate, GradientLog, actor_step
+from lrsel.agents.base import Agent
+from lrsel.agents.groups import make_rbf, rbf_features, rbf_params
+from lrsel.agents.params import Bool, Choice, Float
+from lrsel.agents.registry import register
+from lrsel.critics import LstdCritic, LstdQCritic, TdCritic, TdQCritic
+from lrsel.policies import GaussianPolicy
+
+__all__ = ["NacLstd", "NacTd", "Sac", "VacLstd", "VacTd", "gradient_arrays"]
+
+ACTOR_PARAMS = {
+    "sigma": Float(..., "exploration std σ of the Gaussian policy", minimum=0.0, above=True,
+                   shared="sigma", unit="action units"),
+    **rbf_params(),
+    "alpha_a": Float(0.3, "actor learning rate α_a", 0.0),
+    "lam": Float(0.6, "eligibility trace decay λ", 0.0, 1.0),
+    "policy_init": Choice("zero", "ϑ₀: zero, or uniform (each entry ~ U(action box))",
+                          ("zero", "uniform")),
+    "actor_updates": Bool(True, "update the actor (false: estimate gradients at ϑ₀ only)"),
+}  # fmt: skip
+
+GRADIENT_PARAMS = {
+    "eta_c": Float(0.99, "critic forgetting factor η_c after each actor update", 0.0, 1.0),
+    "angle_eps_deg": Float(1.0, "actor update when consecutive w are within ε_angle", 0.0,
+                           unit="degrees"),
+    "record_gradients": Bool(False, "keep every tested gradient estimate (agent.gradients)"),
+}  # fmt: skip
+
+LSTDQ_PARAMS = {"q": Float(1e-3, "A0 = q I, the LSTD-Q initialisation", 0.0, above=True)}
+TDQ_PARAMS = {"alpha_c": Float(0.1, "critic learning rate α_c", 0.0, above=True)}
+VANILLA_PARAMS = {"eta_F": Float(0.9, "Fisher-matrix forgetting factor η_F", 0.0, 1.0)}
+NATURAL_PARAMS = {"normalise": Bool(True, "step on w/‖w‖ (eq 4-17) instead of w")}
+
+
+class GaussianActorCritic(Agent):
+    """Common part: features, Gaussian policy, acting and the viewer methods."""
+
+    fast_value_map = True
+    actor_updates = 0
+
+    def __init__(self, task, params: dict[str, Any], rng: np.random.Generator) -> None:
+        super().__init__(task, params, rng)
+        p = self.p
+        self.features = make_rbf(p)
+        m, n = task.action_dim, self.features.n_features
+        theta0 = 0.0
+        if p["policy_init"] == "uniform":
+            lo, hi = np.repeat(task.action_low, n), np.repeat(task.action_high, n)
+            theta0 = rng.uniform(lo, hi)
+        self.policy = GaussianPolicy(self.features, m, p["sigma"], theta0)
+        self.low, self.high = task.action_low, task.action_high
+        self.critic = self.make_critic()
+        self.actor_updates = 0
+        self.trial = self.step = self.total_steps = 0
+        self._s = np.full(task.state_dim, np.nan)
+        self._phi = np.zeros(n)
+        self._mu = np.zeros(m)
+
+    def make_critic(self):
+        raise NotImplementedError
+
+    @classmethod
+    def memory_bytes(cls, task, params) -> dict[str, float]:
+        n = rbf_features(params) * (1 + task.action_dim)
+        return {"rbf_count": 8.0 * n * (3 * n + 512)}
+
+    # -- acting -----------------------------------------------------------------------
+    def greedy_action(self, s: np.ndarray) -> np.ndarray:
+        return np.clip(self.policy.mean(s), self.low, self.high)
+
+    def begin_trial(self, s0: np.ndarray) -> None:
+        self.step = 0
+
+    def act(self, s: np.ndarray) -> np.ndarray:
+        phi = self.policy.phi(s)
+        mu = self.policy.mean_from(phi)
+        self._s[:], self._phi, self._mu = s, phi, mu
+        self.last_greedy_action = np.clip(mu, self.low, self.high)
+        if self.greedy:
+            return self.last_greedy_action
+        return self.policy.sample_from(phi, self.rng)
+
+    def _features_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """φ(s) and μ(s) as ``act`` computed them (again if s is not the last acted state)."""
+        if not np.array_equal(self._s, s):
+            phi = self.policy.phi(s)
+            return phi, self.policy.mean_from(phi)
+        return self._phi, self._mu
+
+    def end_trial(self) -> None:
+        if not self.greedy:
+            self.critic.end_trial()
+            self.trial += 1
+
+    # -- what a viewer shows ----------------------------------------------------------
+    def value_map(self, axes: Sequence[np.ndarray | float]) -> np.ndarray:
+        """V(s) = θᵀφ(s); for the Q-critics this is Q at the policy mean (ψ = 0 there)."""
+        return self.critic.value_on_grid(axes)
+
+    def policy_map(self, axes: Sequence[np.ndarray | float]) -> np.ndarray:
+        """The policy mean μ(s), unclipped (where it leaves the action box, Fig. 4-4)."""
+        return self.policy.mean_on_grid(axes)
+
+    def state_domain(self) -> tuple[np.ndarray, np.ndarray]:
+        grid = self.features.grid
+        return grid.low.copy(), grid.high.copy()
+
+
+@register("sac", tags=("actor-critic", "ch2", "ch4"))
+class Sac(GaussianActorCritic):
+    """Standard actor-critic: Gaussian policy, TD(lambda) or LSTD(lambda) V-critic (2-42, 2-43)."""
+
+    params = {
+        **ACTOR_PARAMS,
+        "alpha_a": Float(0.05, "actor learning rate α_a", 0.0),
+        "lam": Float(0.85, "eligibility trace decay λ", 0.0, 1.0),
+        "critic": Choice("td", "V-critic: td (TD(λ), eq 2-42) or lstd (per-step LSTD(λ))",
+                         ("td", "lstd")),
+        "alpha_c": Float(0.1, "critic learning rate α_c (critic=td)", 0.0, above=True),
+        "q": Float(1e-3, "A0 = q I (critic=lstd)", 0.0, above=True),
+    }  # fmt: skip
+
+    def make_critic(self):
+        p, gamma = self.p, self.task.discount
+        if p["critic"] == "lstd":
+            return LstdCritic(self.features, gamma, p["lam"], p["q"], cond_warn=None)
+        return TdCritic(self.features, p["alpha_c"], gamma, p["lam"])
+
+    def observe(self, s, a, r, s_next, terminal) -> None:
+        if self.greedy:
+            return
+        phi, mu = self._features_at(s)
+        delta = self.critic.observe(s, r, s_next, terminal)  # δ before the critic update
+        self.step += 1
+        self.total_steps += 1
+        if self.p["actor_updates"]:
+            # ϑ_j ← ϑ_j + α_a δ (a_j − μ_j) φ(s)   (2-43, read as in the module docstring)
+            self.policy.weights += np.outer((self.p["alpha_a"] * delta) * (a - mu), phi)
+            self.actor_updates += 1
+
+
+class PolicyGradientActorCritic(GaussianActorCritic):
+    """VAC/NAC: a Q-critic on [φ; ψ] whose w is tested, then stepped on (module docstring)."""
+
+    step_kind = "vanilla"
+
+    def __init__(self, task, params: dict[str, Any], rng: np.random.Generator) -> None:
+        super().__init__(task, params, rng)
+        n_w = self.policy.n_params
+        self.angle = AngleTest(self.p["angle_eps_deg"], n_w)
+        eta_F = self.p.get("eta_F", 1.0)
+        self.fisher = FisherEstimate(self.features.n_features, self.policy.sigma, eta_F)
+        self.gradients = GradientLog() if self.p["record_gradients"] else None
+        if self.step_kind == "natural" and self.p["normalise"]:
+            self.step_kind = "normalised"
+
+    def observe(self, s, a, r, s_next, terminal) -> None:
+        if self.greedy:
+            return
+        phi, mu = self._features_at(s)
+        psi = self.policy.score_from(phi, np.asarray(a, dtype=float), mu)
+        self.fisher.add(phi)  # Alg. 4.1 line 4
+        self.critic.observe(s, r, s_next, terminal, psi=psi)  # lines 6-10
+        self.step += 1
+        self.total_steps += 1
+        w = self.critic.w
+        if not self.angle.passed(w):  # line 12
+            return
+        Fw = self.fisher.vanilla(w)
+        update = self.p["actor_updates"]
+        if self.gradients is not None:
+            self.gradients.add(self.trial, self.step, self.total_steps, int(update), w, Fw)
+        if update:
+            self.policy.params += actor_step(self.step_kind, self.p["alpha_a"], w, Fw)
+            self.forget()
+            self.fisher.forget()  # line 16
+            self.angle.restart(self.critic.w)
+            self.actor_updates += 1
+
+    def forget(self) -> None:
+        self.critic.forget(self.p["eta_c"], restore_prior=True)  # line 15, eq 4-10
+
+    def end_trial(self) -> None:
+        if not self.greedy and self.gradients is not None:
+            w = self.critic.w
+            self.gradients.add(self.trial, self.step, self.total_steps, -1, w,
+                               self.fisher.vanilla(w))  # fmt: skip
+        super().end_trial()
+
+
+class LstdQActorCritic(PolicyGradientActorCritic):
+    def make_critic(self):
+        p = self.p
+        return LstdQCritic(
+            self.features, self.policy.n_params, self.task.discount, p["lam"], p["q"],
+            mode="per_step", cond_warn=None,
+        )  # fmt: skip
+
+
+class TdQActorCritic(PolicyGradientActorCritic):
+    def make_critic(self):
+        p = self.p
+        return TdQCritic(
+            self.features, self.policy.n_params, p["alpha_c"], self.task.discount, p["lam"]
+        )
+
+    def forget(self) -> None:
+        self.critic.forget(self.p["eta_c"])
+
+
+@register("vac-lstd", tags=("actor-critic", "ch4", "ch8"))
+class VacLstd(LstdQActorCritic):
+    """Vanilla actor-critic: LSTD-Q(lambda), vanilla step F w (Algorithm 4.1, Table 4-4)."""
+
+    params = {**ACTOR_PARAMS, **GRADIENT_PARAMS, **LSTDQ_PARAMS, **VANILLA_PARAMS}
+    step_kind = "vanilla"
+
+
+@register("nac-lstd", tags=("actor-critic", "ch4"))
+class NacLstd(LstdQActorCritic):
+    """Natural actor-critic: LSTD-Q(lambda), step on w or w/|w| (Alg. 2.1, 4-16, 4-17)."""
+
+    params = {
+        **ACTOR_PARAMS, **GRADIENT_PARAMS, **LSTDQ_PARAMS, **NATURAL_PARAMS,
+        "lam": Float(0.85, "eligibility trace decay λ", 0.0, 1.0),
+        "eta_c": Float(0.95, "critic forgetting factor η_c after each actor update", 0.0, 1.0),
+    }  # fmt: skip
+    step_kind = "natural"
+
+
+@register("vac-td", tags=("actor-critic", "ch4"))
+class VacTd(TdQActorCritic):
+    """TD-VAC: TD(lambda) critic on [phi; psi] (eq 4-18), vanilla step F w (Table 4-4)."""
+
+    params = {
+        **ACTOR_PARAMS, **GRADIENT_PARAMS, **TDQ_PARAMS, **VANILLA_PARAMS,
+        "alpha_a": Float(0.05, "actor learning rate α_a", 0.0),
+        "lam": Float(0.85, "eligibility trace decay λ", 0.0, 1.0),
+        "eta_c": Float(1.0, "forgetting factor η_c of w after each actor update", 0.0, 1.0),
+    }  # fmt: skip
+    step_kind = "vanilla"
+
+
+@register("nac-td", tags=("actor-critic", "ch4"))
+class NacTd(TdQActorCritic):
+    """TD-NAC: TD(lambda) critic on [phi; psi] (eq 4-18), step on w or w/|w| (Table 4-4)."""
+
+    params = {
+        **ACTOR_PARAMS, **GRADIENT_PARAMS, **NATURAL_PARAMS,
+        "alpha_c": Float(0.4, "critic learning rate α_c", 0.0, above=True),
+        "alpha_a": Float(0.05, "actor learning rate α_a", 0.0),
+        "lam": Float(0.85, "eligibility trace decay λ", 0.0, 1.0),
+        "eta_c": Float(0.0, "forgetting factor η_c of w after each actor update", 0.0, 1.0),
+        "normalise": Bool(False, "step on w/‖w‖ (eq 4-17) instead of w"),
+    }  # fmt: skip
+    step_kind = "natural"
+
+
+def gradient_arrays(agent_file: Path) -> dict[str, np.ndarray]:
+    """The gradient log (``record_gradients=true``) of an agent saved by
+    ``lrsel run --save-agents``: see :meth:`lrsel.actors.GradientLog.arrays`."""
+    agent = Agent.load(Path(agent_file))
+    log = getattr(agent, "gradients", None)
+    if log is None:
+        from lrsel.errors import UserError
+
+        raise UserError(f"{agent_file}: the agent ran without record_gradients=true")
+    return log.arrays()
