@@ -184,6 +184,48 @@ class SampleMemory:
         self._next = (i + 1) % self.capacity
         return i
 
+    def move_outputs(
+        self,
+        increment: np.ndarray | float,
+        indices: np.ndarray | None = None,
+        weights: np.ndarray | None = None,
+        bounds: tuple[np.ndarray | float, np.ndarray | float] | None = None,
+    ) -> None:
+        """The write primitive of memory-based learners: ``Y_i ← clip(Y_i + w_i Δ)``.
+
+        ``increment`` Δ (scalar or ``(m,)``) is added to the stored outputs of the slots
+        ``indices`` (e.g. the K nearest of a query), each scaled by its weight ``w_i``
+        (``weights`` ``(len(indices),)``, default 1). ``indices=None`` writes every stored
+        sample ``[:size]``; then ``weights`` ``(size,)`` are per-slot (eligibility traces).
+        No other sample changes. ``bounds`` ``(low, high)`` clips the written rows only.
+        Used by the LLR critic (Δ = α δ, weights = traces, eq 6-17) and the LLR actor of
+        MLAC (Δ = α_a ∂ρ/∂a, the K nearest, eq 6-18).
+        """
+        inc = np.asarray(increment, dtype=np.float64)
+        if indices is None:
+            rows = self.Y[: self.size]
+            if self.output_dim == 1 and inc.ndim == 0:
+                col = rows[:, 0]  # a view: in place on the single output column
+                if weights is None:
+                    col += inc
+                else:
+                    col += inc * weights
+                if bounds is not None:
+                    np.clip(col, *bounds, out=col)
+                return
+            rows += inc if weights is None else np.multiply.outer(weights, inc)
+            if bounds is not None:
+                np.clip(rows, *bounds, out=rows)
+            return
+        idx = np.asarray(indices, dtype=np.intp)
+        if idx.size and (idx.min() < 0 or idx.max() >= self.size):
+            raise ValueError(f"indices: expected stored slots in [0, {self.size}), got {idx}")
+        step = np.broadcast_to(inc, (self.output_dim,))
+        new = self.Y[idx] + (step if weights is None else np.multiply.outer(weights, step))
+        if bounds is not None:
+            np.clip(new, *bounds, out=new)
+        self.Y[idx] = new
+
     def nearest(self, x: np.ndarray, k: int) -> np.ndarray:
         """Indices of the ``min(k, size)`` stored inputs nearest to ``x`` (unordered).
 
@@ -461,6 +503,30 @@ class LocalLinearModel:
                 s += (1.0 - rho) * sq
                 mem.score[fit.indices] = s
         return mem._store(x, y, float(err @ err))
+
+    def move_toward(
+        self,
+        fit: LlrFit,
+        target: np.ndarray | float,
+        step: float,
+        weights: np.ndarray | None = None,
+        bounds: tuple[np.ndarray | float, np.ndarray | float] | None = None,
+    ) -> np.ndarray:
+        """Move the stored outputs behind ``fit`` toward ``target`` by ``step``.
+
+        The increment is ``Δ = step · (target − ŷ(x))`` with ŷ(x) = ``fit.y`` the local
+        prediction at the query: every one of the K nearest samples ``fit.indices`` gets Δ
+        (so the local fit's prediction at x moves by the fraction ``step`` of its error, the
+        other samples are untouched). With ``weights`` ``(size,)`` every stored sample gets
+        ``weights_i Δ`` instead (eligibility traces; the LLR critic, eq 6-17). Returns Δ.
+        """
+        delta = step * (np.asarray(target, dtype=np.float64) - fit.y)
+        if weights is None:
+            self.memory.move_outputs(delta, fit.indices, bounds=bounds)
+        else:
+            self.memory.move_outputs(delta[0] if delta.size == 1 else delta,
+                                     weights=weights, bounds=bounds)  # fmt: skip
+        return delta
 
     def __len__(self) -> int:
         return self.memory.size

@@ -180,3 +180,50 @@ def test_llr_rejects_bad_parameters():
         LocalLinearModel(2, 1, 10, 0)
     with pytest.raises(ValueError, match="periods"):
         LocalLinearModel(2, 1, 10, 3, periods=[-1.0, None])
+
+
+# -- the write primitive (shared by the LLR critic and the LLR actor of MLAC) ----------------
+def filled_model(n: int = 60, k: int = 7, m: int = 2) -> LocalLinearModel:
+    model = LocalLinearModel(2, m, capacity=100, k=k, scaling=[1.0, 0.1], replacement="oldest")
+    rng = np.random.default_rng(3)
+    for x in rng.uniform(-2, 2, size=(n, 2)) * [1.0, 10.0]:
+        model.add(x, np.sin(x[:1]) + x[1:] * 0.05 if m == 1 else np.r_[np.sin(x[0]), x[1] * 0.1])
+    return model
+
+
+def test_move_toward_moves_exactly_the_k_nearest_by_the_step():
+    model = filled_model()
+    q = np.array([0.3, 4.0])
+    fit = model.query(q)
+    before = model.memory.Y.copy()
+    target, step = np.array([2.0, -1.0]), 0.25
+    delta = model.move_toward(fit, target, step)
+    # the independent expectation: Δ = step (target − ŷ(q)) on the brute-force K nearest
+    near = brute_force_neighbours(model.memory.X[: model.memory.size], q, np.array([1, 0.1]), 7)
+    expected = before.copy()
+    expected[sorted(near)] += step * (target - fit.y)
+    np.testing.assert_array_equal(model.memory.Y, expected)  # every other sample untouched
+    np.testing.assert_allclose(delta, step * (target - fit.y))
+    # a common shift of all neighbours moves the local prediction by exactly that fraction
+    np.testing.assert_allclose(model.query(q).y, fit.y + step * (target - fit.y), atol=1e-12)
+
+
+def test_move_toward_with_weights_and_bounds():
+    model = filled_model(m=1)
+    q = np.array([-0.5, 0.0])
+    fit = model.query(q)
+    before = model.memory.Y[:, 0].copy()
+    w = np.zeros(model.memory.size)
+    w[[3, 10, 11]] = [1.0, 0.5, 0.25]  # eligibility traces: only these slots may change
+    model.move_toward(fit, 7.0, 0.1, weights=w)
+    change = model.memory.Y[: model.memory.size, 0] - before[: model.memory.size]
+    np.testing.assert_allclose(change, w * 0.1 * (7.0 - fit.y[0]), rtol=1e-12, atol=0)
+    # bounds clip the written rows only
+    mem = model.memory
+    idx = np.array([0, 1])
+    other = mem.Y[2:].copy()
+    mem.move_outputs(100.0, idx, bounds=(-1.0, 1.0))
+    np.testing.assert_array_equal(mem.Y[idx, 0], [1.0, 1.0])
+    np.testing.assert_array_equal(mem.Y[2:], other)
+    with pytest.raises(ValueError, match="indices"):
+        mem.move_outputs(1.0, np.array([mem.size]))

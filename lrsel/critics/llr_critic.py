@@ -18,7 +18,8 @@ following Grondman's ``LocLinReg`` critic update that the thesis used (Appendix 
    the K nearest samples are all copies the local fit has no slope, ∂V/∂s = 0 at the
    start and VGBP stops swinging up (observed: learning collapsed after ~60 trials).
 4. ``V_i ← V_i + α δ e_i`` for every stored sample (eq 6-17), then optionally clipped to
-   ``value_bounds``.
+   ``value_bounds`` (:meth:`lrsel.llr.LocalLinearModel.move_toward`, the write primitive
+   the LLR actor of MLAC shares).
 
 All of it is vectorised over the memory (no Python loop over samples). Memory replacement
 defaults to ``"oldest"``: the stored values follow a changing policy, so the oldest values
@@ -156,17 +157,15 @@ class LlrCritic(Critic):
         fit = model._fit(s, residuals=mem.replacement == "redundancy")
         v = float(fit.y[0])
         v_next = 0.0 if terminal else float(model._fit(s_next).y[0])
-        delta = r + self.gamma * v_next - v
+        target = r + self.gamma * v_next
+        delta = target - v
         e = self.trace
         e *= self._decay
         e[fit.indices] = 1.0
         if not self._is_stored(s, fit):
             e[model.add(s, fit.y, fit=fit)] = 1.0
-        n = mem.size
-        vals = mem.Y[:n, 0]
-        vals += (self.alpha * delta) * e[:n]
-        if self.value_bounds is not None:
-            np.clip(vals, *self.value_bounds, out=vals)
+        # V_i ← V_i + α δ e_i (eq 6-17): the shared LLR write primitive, trace-weighted
+        model.move_toward(fit, target, self.alpha, weights=e[: mem.size], bounds=self.value_bounds)
         return delta
 
     def _is_stored(self, s: np.ndarray, fit: LlrFit) -> bool:
