@@ -21,7 +21,7 @@ from lrsel.loading import load
 from lrsel.records import package_versions
 from lrsel.spec import load_spec
 from lrsel.threads import single_threaded_blas
-from lrsel.variants import EFFECTS, describe_variant
+from lrsel.variants import EFFECTS, describe_variant, resolve_variant
 
 CSV_COLUMNS = ("trial", "return", "discounted_return", "steps", "terminated", "success", "wall_s")
 
@@ -49,7 +49,9 @@ def new_agent(config: RunConfig, rep: int):
     """The fresh agent of repetition ``rep``, seeded from its ``SeedSequence``."""
     spec = load_spec(config.task)
     agent_seq = repetition_seed(config.seed, rep).spawn(2)[1]
-    return agent_class(config.agent)(spec, config.params, np.random.default_rng(agent_seq))
+    agent = agent_class(config.agent)(spec, config.params, np.random.default_rng(agent_seq))
+    agent.bind_variant(resolve_variant(spec, config.variant).effects)
+    return agent
 
 
 def trial_steps(time_limit: float, env) -> int:

@@ -82,6 +82,15 @@ class ProcessModel:
         d_s, d_a, d_b = fit.blocks
         return d_s + self._eye, d_a, d_b, fit
 
+    def predict(self, s: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """ŝ' = s + (fitted increment at (s, a)), periodic components wrapped: one control
+        step of the learned model (eq. 6-29); no side effects (the predictor's f)."""
+        x = np.concatenate([s, a])
+        s_next = s + self.llr.query(x).y
+        if self.periodic.any():
+            s_next[self.periodic] = wrap_angle(s_next[self.periodic])
+        return s_next
+
     def stored_states(self) -> np.ndarray:
         """The states s of the stored samples ``(size, n)`` (a copy)."""
         mem = self.llr.memory

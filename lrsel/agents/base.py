@@ -131,6 +131,12 @@ class Agent:
             raise UserError(f"agent {cls.name}: {exc}") from None
 
     # -- the learning loop -------------------------------------------------------------
+    def bind_variant(self, effects: Mapping[str, Any]) -> None:
+        """The run's variant effects (``lrsel.variants``, e.g. its declared ``delay``), given
+        once before the first trial of a fresh agent. Default: ignored. An agent may read
+        what the thesis' agent knew of its plant (the delay its predictor removes), never
+        the physics."""
+
     def begin_trial(self, s0: np.ndarray) -> None:
         """A trial starts in observation ``s0``."""
 

@@ -23,6 +23,7 @@ __all__ = [
     "make_process_model",
     "make_rbf",
     "model_params",
+    "predictor_params",
     "rbf_features",
     "rbf_params",
 ]
@@ -91,6 +92,21 @@ def llr_params(prefix: str, capacity: int, k: int) -> dict[str, Param]:
         f"{prefix}scaling": Floats(..., f"{what} input scaling diag(W) over the state",
                                    length="state", minimum=0.0, above=True,
                                    shared="state_scaling"),
+    }  # fmt: skip
+
+
+def predictor_params() -> dict[str, Param]:
+    """The model predictor (``lrsel.predictor``): ``predictor`` (off | model) and
+    ``predictor_steps`` d (−1: the variant's declared delay)."""
+    return {
+        "predictor": Choice(
+            "off", "act on the state predicted d steps ahead by the learned model (6-7-1)",
+            ("off", "model"),
+        ),
+        "predictor_steps": Int(
+            -1, "steps d the predictor looks ahead; -1: the run variant's declared delay",
+            minimum=-1, unit="control steps",
+        ),
     }  # fmt: skip
 
 

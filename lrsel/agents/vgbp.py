@@ -20,6 +20,12 @@ Choices the thesis leaves open, documented here:
   β_a hardly depends on the query action);
 * ``explore_every`` = k adds the noise on every k-th step of a trial only (Table 6-2's
   "once every three time steps"); the other steps apply the clipped greedy action.
+
+``predictor=model`` (``lrsel.predictor``; default off) acts on the state the learned model
+predicts ``predictor_steps`` = d steps ahead (default: the run variant's declared delay)
+from the measurement and the d actions already sent, as the thesis' agent did on its
+setup (6-7-1); the model then learns each transition from the action the plant applied
+during it, which with a delay is the one sent d steps before. Off, nothing changes.
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ from lrsel.agents.groups import (
     make_process_model,
     make_rbf,
     model_params,
+    predictor_params,
     rbf_features,
     rbf_params,
 )
@@ -44,6 +51,7 @@ from lrsel.agents.params import Choice, Float, Int
 from lrsel.agents.registry import register
 from lrsel.agents.value_gradient import first_order_action, next_state_action
 from lrsel.critics import LlrCritic, LstdCritic, TdCritic
+from lrsel.predictor import ModelPredictor, predictor_steps
 from lrsel.rewards import QuadraticReward, angle_periods
 
 COMMON_PARAMS = {
@@ -54,6 +62,7 @@ COMMON_PARAMS = {
         ("first_order", "next_state"),
     ),  # fmt: skip
     **model_params(),
+    **predictor_params(),
 }
 
 
@@ -74,6 +83,19 @@ class VgbpAgent(Agent):
         # the model fit of the state last acted in; the redundancy rule of the model's memory
         # scores the transition from that state with it instead of searching again
         self._fit_state = self._fit = None
+        self.predictor = self._applied = None
+        if self.p["predictor"] == "model":
+            self.predictor = ModelPredictor(
+                self.model.predict, predictor_steps(self.p, {}), task.action_dim,
+                self.low, self.high,
+            )  # fmt: skip
+
+    def bind_variant(self, effects) -> None:
+        if self.predictor is not None:
+            self.predictor = ModelPredictor(
+                self.model.predict, predictor_steps(self.p, effects), self.task.action_dim,
+                self.low, self.high,
+            )  # fmt: skip
 
     def make_critic(self):
         raise NotImplementedError
@@ -96,22 +118,30 @@ class VgbpAgent(Agent):
 
     def begin_trial(self, s0: np.ndarray) -> None:
         self._step = 0
+        if self.predictor is not None:
+            self.predictor.reset()
 
     def act(self, s: np.ndarray) -> np.ndarray:
+        if self.predictor is not None:
+            s = self.predictor.predict(s)
         a, self._fit = self._greedy(s)
         self._fit_state = s
         self.last_greedy_action = a
         self._step += 1
-        if self.greedy or (self._step - 1) % self.p["explore_every"] != 0:
-            return a
-        noise = self.rng.normal(0.0, self.p["sigma"], self.task.action_dim)
-        return np.clip(a + noise, self.low, self.high)
+        if not (self.greedy or (self._step - 1) % self.p["explore_every"] != 0):
+            noise = self.rng.normal(0.0, self.p["sigma"], self.task.action_dim)
+            a = np.clip(a + noise, self.low, self.high)
+        if self.predictor is not None:
+            self._applied = self.predictor.send(a)
+        return a
 
     # -- learning ---------------------------------------------------------------------
     def observe(self, s, a, r, s_next, terminal) -> None:
         if self.greedy:
             return
         self.critic.observe(s, r, s_next, terminal)
+        if self.predictor is not None:
+            a = self._applied  # what moved s to s_next (sent d steps ago)
         self.model.add(s, a, s_next, self._fit if self._fit_state is s else None)
 
     def end_trial(self) -> None:
