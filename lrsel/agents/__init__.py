@@ -5,7 +5,7 @@ Importing this package imports every agent module, which registers its classes.
 
 from __future__ import annotations
 
-from lrsel.agents import baselines, mlac, vgbp  # noqa: F401 - registration
+from lrsel.agents import baselines, mlac, value_based, vgbp  # noqa: F401 - registration
 from lrsel.agents.base import Agent
 from lrsel.agents.params import Param
 from lrsel.agents.registry import AGENTS, FAMILIES, agent_class, register, tagged
