@@ -50,8 +50,13 @@ def new_agent(config: RunConfig, rep: int):
     spec = load_spec(config.task)
     agent_seq = repetition_seed(config.seed, rep).spawn(2)[1]
     agent = agent_class(config.agent)(spec, config.params, np.random.default_rng(agent_seq))
-    agent.bind_variant(resolve_variant(spec, config.variant).effects)
+    agent.bind_variant(variant_effects(config))
     return agent
+
+
+def variant_effects(config: RunConfig) -> dict[str, Any]:
+    """The parsed effects of the run's variant (what ``Agent.bind_variant`` receives)."""
+    return resolve_variant(load_spec(config.task), config.variant).effects
 
 
 def trial_steps(time_limit: float, env) -> int:
@@ -290,8 +295,8 @@ def run_experiment(
         Job(run, rep, observer_factory if rep == observer_rep else None)
         for rep in range(config.reps)
     ]
-    outcome = JobRunner(workers, progress, desc=config.agent).run(jobs)
-    return write_summary(run, outcome.failures)
+    JobRunner(workers, progress, desc=config.agent).run(jobs)
+    return write_summary(run)  # it reads the failures from the run folder
 
 
 def normalised_returns(returns: np.ndarray, ref: dict) -> np.ndarray:

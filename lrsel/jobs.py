@@ -46,7 +46,7 @@ from typing import Any, Protocol
 
 from lrsel.agents import agent_class
 from lrsel.errors import RepetitionFailed
-from lrsel.experiment import new_agent, run_config_record, run_repetition
+from lrsel.experiment import new_agent, run_config_record, run_repetition, variant_effects
 from lrsel.runs import Run, check_folder, claim_folder, write_failure, write_repetition
 
 __all__ = [
@@ -101,6 +101,7 @@ def execute(job: Job, trained_agent: bytes | None = None, on_trial=None) -> JobR
     if run.kind == "evaluate":
         agent = _agent_from_bytes(config.agent, trained_agent)
         agent.greedy = True
+        agent.bind_variant(variant_effects(config))  # e.g. a predictor's delay on this variant
     else:
         agent = new_agent(config, rep)
     observer = None if job.observer_factory is None else job.observer_factory()
