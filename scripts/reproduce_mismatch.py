@@ -3,7 +3,9 @@
 Per task: learn on the nominal model, evaluate greedily on the ``setup`` twin, on
 single-effect variants and on friction, delay and sensor-noise scans (transfer), and learn
 again from scratch on the setup twin and with a one-step delay (relearn), for VGBP-LSTD,
-VGBP-LLR and VGBP-TD.
+VGBP-LLR and VGBP-TD. On the pendulum, VGBP-LSTD once more with the model predictor
+(``predictor=model``: it acts on the state predicted over the twin's declared delay, as the
+thesis' agent did on its setup, 6-7-1), relearning on ``setup`` and ``delay``.
 
     python scripts/reproduce_mismatch.py [--reps 10] [--workers N] [--out runs/reproduce_mismatch]
 """
@@ -32,6 +34,9 @@ PLANS = {
                "noise=0:0:0:0,0.005:0.02:0.005:0.02,0.01:0.05:0.01:0.05,0.02:0.1:0.02:0.1"],
     ),
 }  # fmt: skip
+
+
+PREDICTOR_PLAN = dict(task="pendulum-swingup", agents=["vgbp-lstd"], variants=["setup", "delay"])
 
 
 def read(path: Path) -> dict[tuple[str, str], dict]:
@@ -86,6 +91,25 @@ def verdicts(results: dict[str, dict]) -> list[tuple[str, str, str, str]]:
             "consistent" if tr > 1.1 else "transfer works here",
             "ratio > 1.1 means the simulated policy loses on the twin",
         ))  # fmt: skip
+    q = results.get("pendulum-swingup+predictor")
+    if p and q:
+        nom = p[("vgbp-lstd", "nominal")]
+        for variant in ("setup", "delay"):
+            with_p, without = q[("vgbp-lstd", variant)], p[("vgbp-lstd", variant)]
+            t_nom = float(nom["relearn_interaction_s_to_90pct"])
+            rows.append((
+                f"With the model as predictor VGBP-LSTD learns on `{variant}` about as in "
+                "simulation (6-7-1, 8-2: 30 trials on the setup)",
+                f"relearned final return on `{variant}` with the predictor "
+                f"{float(with_p['relearn_final']):.0f} "
+                f"(ratio {float(with_p['relearn_ratio']):.2f}), "
+                f"90 % after {float(with_p['relearn_interaction_s_to_90pct']):.0f} s; without it "
+                f"{float(without['relearn_final']):.0f} (ratio "
+                f"{float(without['relearn_ratio']):.2f}); nominal {float(nom['relearn_final']):.0f}"
+                f", 90 % after {t_nom:.0f} s",
+                "reproduced" if float(with_p["relearn_ratio"]) < 1.5 else "differs",
+                "final return with the predictor within 50 % of nominal",
+            ))  # fmt: skip
     a = results.get("arm-regulator")
     if a:
         nom, setup = a[("vgbp-lstd", "nominal")], a[("vgbp-lstd", "setup")]
@@ -134,6 +158,18 @@ def main() -> None:
             out.mkdir(parents=True, exist_ok=True)
             run_mismatch(plan, out)
         results[task] = read(out / "mismatch.csv")
+        if task == PREDICTOR_PLAN["task"]:
+            out = args.out / f"{task}+predictor"
+            if not (out / "mismatch.csv").is_file():
+                plan = MismatchPlan(
+                    task, PREDICTOR_PLAN["agents"], args.reps, args.trials or plan_args["trials"],
+                    [EvalVariant(v) for v in PREDICTOR_PLAN["variants"]], eval_trials=4,
+                    relearn=True, seed=args.seed, workers=args.workers,
+                    overrides={"predictor": "model"},
+                )  # fmt: skip
+                out.mkdir(parents=True, exist_ok=True)
+                run_mismatch(plan, out)
+            results[f"{task}+predictor"] = read(out / "mismatch.csv")
     docs = Path("docs/results")
     docs.mkdir(parents=True, exist_ok=True)
     lines = [
@@ -149,7 +185,8 @@ def main() -> None:
     ]
     lines += [f"| {a} | {b} | {c} | {d} |" for a, b, c, d in verdicts(results)]
     for task in results:
-        lines += ["", f"## {task}", ""]
+        title = task.replace("+predictor", ": VGBP-LSTD with the model predictor")
+        lines += ["", f"## {title}", ""]
         text = (args.out / task / "mismatch.md").read_text().splitlines()
         lines += text[2:]
         for png in sorted((args.out / task).glob("scan_*.png")):
