@@ -51,7 +51,7 @@ from lrsel.loading import load
 from lrsel.records import package_versions
 from lrsel.spec import load_spec
 from lrsel.threads import single_threaded_blas
-from lrsel.variants import EFFECTS, describe_variant
+from lrsel.variants import EFFECTS, describe_variant, resolve_variant
 
 IDENTITY_COLUMNS = ("task", "variant", "agent", "rep", "seed")
 """What every CSV row lrsel writes says about where it comes from (``identity``)."""
@@ -134,7 +134,14 @@ def new_agent(config: RunConfig, rep: int):
     """The fresh agent of repetition ``rep``, seeded from its ``SeedSequence``."""
     spec = load_spec(config.task)
     agent_seq = repetition_seed(config.seed, rep).spawn(2)[1]
-    return agent_class(config.agent)(spec, config.params, np.random.default_rng(agent_seq))
+    agent = agent_class(config.agent)(spec, config.params, np.random.default_rng(agent_seq))
+    agent.bind_variant(variant_effects(config))
+    return agent
+
+
+def variant_effects(config: RunConfig) -> dict[str, Any]:
+    """The parsed effects of the run's variant (what ``Agent.bind_variant`` receives)."""
+    return resolve_variant(load_spec(config.task), config.variant).effects
 
 
 def trial_steps(time_limit: float, env) -> int:
@@ -519,7 +526,7 @@ def run_experiment(
         for rep in range(config.reps)
     ]
     JobRunner(workers, progress, desc=config.agent).run(jobs)
-    return write_summary(run)
+    return write_summary(run)  # it reads the failures from the run folder
 
 
 def normalised_returns(returns: np.ndarray, ref: dict) -> np.ndarray:
