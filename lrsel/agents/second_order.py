@@ -1,0 +1,106 @@
+"""Parameter groups for actor step rules and policy-Hessian estimators (chapters 3, 5).
+
+An actor-critic includes ``actor_step_params()`` (and ``hessian_params()`` when a rule may
+need a Hessian) in its ``params`` and builds the components with ``make_actor_step`` and
+``make_hessian``::
+
+    params = {..., "alpha_a": Float(0.3, ...), **actor_step_params(), **hessian_params()}
+    self.step = make_actor_step(self.p)                 # lrsel.steps
+    if self.step.needs_hessian:
+        self.hessian = make_hessian(self.p, n_params, gamma)   # lrsel.hessians
+
+``--set actor_step=fixed|normalised|lm|eig`` and ``--set hessian=hmdp|gauss-newton|h2|bfgs|asp``
+then choose them by name. How the agent feeds an estimator (per step, per actor update, per
+pair of perturbed episodes) is the agent's job; see each estimator's docstring.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from lrsel.agents.params import Bool, Choice, Float, Param
+from lrsel.hessians import H2, HESSIANS, Asp, Bfgs, GaussNewton, Hmdp
+from lrsel.steps import (
+    STEP_RULES,
+    ActorStep,
+    EigenvalueStep,
+    FixedStep,
+    LevenbergMarquardtStep,
+    NormalisedStep,
+)
+
+__all__ = ["actor_step_params", "hessian_params", "make_actor_step", "make_hessian"]
+
+
+def actor_step_params(default: str = "fixed") -> dict[str, Param]:
+    """The actor step rule and its LM settings; the learning rate α of ``fixed`` and
+    ``normalised`` is the agent's own parameter (``alpha_a`` by default)."""
+    return {
+        "actor_step": Choice(default, "actor step: fixed α g, normalised α g/|g|, lm "
+                             "(Levenberg–Marquardt, ch. 3) or eig (g/|λ_absmax(H)|, 5-1-3)",
+                             STEP_RULES),
+        "lm_damping": Choice("dias", "LM damping: dias (eq. 3-11) or trust-region (eq. 3-9)",
+                             ("dias", "trust-region")),
+        "lm_scaling": Choice("identity", "LM scaling D: identity or more (eq. 3-6)",
+                             ("identity", "more")),
+        "lm_kappa0": Float(0.0, "initial LM damping κ0; 0: max(λmax,0)+|λ|max of the first H",
+                           0.0),
+        "lm_radius0": Float(1.0, "initial trust-region bound Z0 on |DΔϑ|", 0.0, above=True,
+                            unit="policy parameter units"),
+        "lm_retract": Bool(False, "retract an LM step whose improvement ratio is negative"),
+    }  # fmt: skip
+
+
+def make_actor_step(p: dict[str, Any], alpha_key: str = "alpha_a") -> ActorStep:
+    """The step rule ``p["actor_step"]`` with the agent's learning rate ``p[alpha_key]``."""
+    rule = p["actor_step"]
+    if rule == "fixed":
+        return FixedStep(p[alpha_key])
+    if rule == "normalised":
+        return NormalisedStep(p[alpha_key])
+    if rule == "eig":
+        return EigenvalueStep()
+    if rule == "lm":
+        return LevenbergMarquardtStep(
+            damping=p.get("lm_damping", "dias"),
+            scaling=p.get("lm_scaling", "identity"),
+            kappa0=p.get("lm_kappa0", 0.0) or None,
+            radius0=p.get("lm_radius0", 1.0),
+            retract=p.get("lm_retract", False),
+        )
+    raise ValueError(f"actor_step: expected one of {', '.join(STEP_RULES)}, got {rule!r}")
+
+
+def hessian_params(default: str = "h2") -> dict[str, Param]:
+    """Which policy-Hessian estimator a step that needs one uses, and its settings."""
+    return {
+        "hessian": Choice(default, "policy Hessian estimator (ch. 5): hmdp (Alg. 5.1), "
+                          "gauss-newton (5-3), h2 (5-13..5-18), bfgs (5-19), asp (5-21)",
+                          HESSIANS),
+        "hmdp_discount_new_term": Bool(True, "HMDP trace z <- γ(z + ψ) as printed (false: "
+                                       "Kakade's γz + ψ)"),
+        "h2_clip": Bool(True, "H2 weight max(V, 0) (eq. 5-17); false: V itself"),
+        "h2_forget": Float(1.0, "H2 sum discount after each actor update (η_H; 1 keeps all)",
+                           0.0, 1.0),
+        "bfgs_h0": Float(1.0, "BFGS initial Hessian H0 = h0 I (eq. 5-19: I)"),
+        "asp_chi": Float(0.1, "ASP perturbation size χ (section 5-2-2)", 0.0, above=True,
+                         unit="policy parameter units"),
+        "asp_feedback": Bool(False, "ASP with Spall's (2009) feedback term (not in the "
+                             "thesis)"),
+    }  # fmt: skip
+
+
+def make_hessian(p: dict[str, Any], n: int, gamma: float):
+    """The estimator ``p["hessian"]`` for n policy parameters and discount γ."""
+    which = p["hessian"]
+    if which == "hmdp":
+        return Hmdp(n, gamma, p.get("hmdp_discount_new_term", True))
+    if which == "gauss-newton":
+        return GaussNewton(n)
+    if which == "h2":
+        return H2(n, p.get("h2_clip", True))
+    if which == "bfgs":
+        return Bfgs(n, p.get("bfgs_h0", 1.0))
+    if which == "asp":
+        return Asp(n, p.get("asp_chi", 0.1), p.get("asp_feedback", False))
+    raise ValueError(f"hessian: expected one of {', '.join(HESSIANS)}, got {which!r}")
