@@ -26,7 +26,7 @@ improvement (eq 3-10, ascent form; the quadratic model is eq 3-2):
 * the Dias et al. (2006) rule (eq 3-11): κ/2 if ϱ ≥ 0.75, 2κ if ϱ ≤ 0.25, else κ;
 * Moré's trust region (eqs 3-7, 3-9): the step must satisfy ‖DΔϑ‖ ≤ Z, and
   Z ← 2‖DΔϑ‖ if ϱ > 0.75, Z ← Z/4 if ϱ < 0.25 (the thesis leaves the value in [Z/10, Z/2]
-  open; Moré interpolates, we take the middle of the range in log scale, ``shrink`` = 1/4),
+  open; Moré interpolates, we take Z/4, ``shrink`` = 1/4, as THESIS-AC §2.1 proposes),
   else unchanged. Within the bound κ is the smallest damping ≥ 0 that keeps Ĥ negative
   definite and the step inside the region (Moré's Lagrange multiplier), found by bisection
   on the eigen-decomposition of D⁻¹HD⁻¹.
