@@ -55,7 +55,8 @@ class Hmdp:
     Per step, after drawing a from π and observing r_{k+1}::
 
         y ← γ(y + ψ zᵀ + z ψᵀ)       (line 5, z still the previous trace)
-        z ← γ(z + ψ)                 (line 6; Kakade: γz + ψ)
+        z ← γ(z + ψ)                 (line 6; Kakade, ``discount_new_term=False``: γz + ψ,
+                                      and likewise γy + ψzᵀ + zψᵀ and γz̃ + ∇²π/π)
         z̃ ← γ(z̃ + ∇²π/π)             (line 7), ∇²π/π = ∂²ln π + ψψᵀ
         g ← g + r z;  H ← H + r z̃ + r y   (lines 8, 9)
 
@@ -92,8 +93,12 @@ class Hmdp:
         psi = np.asarray(psi, float)
         r = np.asarray(r, float)[..., None]
         outer = psi[..., :, None] * self.z[..., None, :]
-        self.y += outer + np.swapaxes(outer, -1, -2)
-        self.y *= gam
+        if self.discount_new_term:
+            self.y += outer + np.swapaxes(outer, -1, -2)
+            self.y *= gam
+        else:
+            self.y *= gam
+            self.y += outer + np.swapaxes(outer, -1, -2)
         ratio2 = log_hessian + psi[..., :, None] * psi[..., None, :]
         if self.discount_new_term:
             self.z += psi
