@@ -60,9 +60,8 @@ def finite_horizon_h2(theta) -> np.ndarray:
     for _ in range(K):
         a, b, cc = coef[-1]
         qa = Q + a
-        coef.append((qa * c * c + P * t1 * t1,
-                     2 * qa * c * d + 2 * P * t1 * t2 + b * c,
-                     qa * (d * d + (B_SYS * SIGMA) ** 2) + P * (t2 * t2 + SIGMA**2) + b * d + cc))  # fmt: skip
+        const = qa * (d * d + (B_SYS * SIGMA) ** 2) + P * (t2 * t2 + SIGMA**2) + b * d + cc
+        coef.append((qa * c * c + P * t1 * t1, 2 * qa * c * d + 2 * P * t1 * t2 + b * c, const))
     coef = coef[::-1]  # coef[k] is V_k
     mu, v = moments(theta)
     H = np.zeros((2, 2))
