@@ -148,6 +148,18 @@ class SampleMemory:
     def full(self) -> bool:
         return self.size == self.capacity
 
+    def set_scaling(self, scaling: Sequence[float]) -> None:
+        """Change diag(W) of the distance, keeping the samples (rebuilds the scaled copy)."""
+        w = as_per_dim(scaling, self.input_dim, "scaling")
+        if not (w > 0).all():
+            raise ValueError(f"scaling: expected positive weights, got {w}")
+        self.scaling = w
+        self._period_w = np.where(self._periodic, np.nan_to_num(self.periods), 0.0) * w
+        n = self.size
+        self._Xw[:n] = self.X[:n] * w
+        lin = self._Xw[:n][:, self._lin_idx]
+        self._sqn[:n] = np.einsum("ij,ij->i", lin, lin)
+
     def clear(self) -> None:
         """Forget every sample."""
         self.size = 0

@@ -65,19 +65,28 @@ def model_params() -> dict[str, Param]:
     return {
         "model_capacity": Int(..., "process model memory N^P", minimum=1,
                               shared="model_capacity"),
-        "model_k": Int(..., "process model neighbours K^P", minimum=1, shared="model_k"),
-        "model_scaling": Floats(..., "process model input scaling diag(W) over [s; a]",
-                                length="state+action", minimum=0.0, above=True,
-                                shared="model_scaling"),
+        "model_k": Int(..., "process model neighbours K^P; auto: chosen online (F4)",
+                       minimum=1, shared="model_k", auto=True),
+        "model_scaling": Floats(..., "process model input scaling diag(W) over [s; a]; "
+                                "auto: chosen online (F4)", length="state+action",
+                                minimum=0.0, above=True, shared="model_scaling", auto=True),
+        "model_k_start": Int(..., "model_k=auto: the first K", minimum=1, shared="model_k"),
+        "model_scaling_start": Floats(..., "model_scaling=auto: the first diag(W)",
+                                      length="state+action", minimum=0.0, above=True,
+                                      shared="model_scaling"),
         "model_replacement": Choice("redundancy", "process model memory replacement rule",
                                     ("redundancy", "oldest")),
     }  # fmt: skip
 
 
 def make_process_model(task: TaskSpec, p: dict[str, Any]) -> ProcessModel:
+    k, w = p["model_k"], p["model_scaling"]
+    auto = tuple(name for name, v in (("k", k), ("scaling", w)) if v == "auto")
     return ProcessModel(
-        task.state_dim, task.action_dim, p["model_capacity"], p["model_k"],
-        p["model_scaling"], task.periodic, p["model_replacement"],
+        task.state_dim, task.action_dim, p["model_capacity"],
+        p["model_k_start"] if k == "auto" else k,
+        p["model_scaling_start"] if w == "auto" else w,
+        task.periodic, p["model_replacement"], auto=auto, select_every=task.steps_per_trial,
     )  # fmt: skip
 
 

@@ -93,6 +93,9 @@ class Param:
     length: Length = None
     shared: str | None = None
     unit: str = ""
+    auto: bool = False
+    """Also accept the word ``auto`` (kept as the string ``"auto"``): the agent then chooses
+    the value itself (a learning-parameter-free option)."""
 
     def __post_init__(self) -> None:
         if self.default is Ellipsis:
@@ -104,6 +107,11 @@ class Param:
 
     def accepted(self, task: TaskSpec | None = None) -> str:
         """What the parameter accepts, in words (for errors and ``lrsel list``)."""
+        if self.auto:
+            return self._accepted(task) + ", or auto"
+        return self._accepted(task)
+
+    def _accepted(self, task: TaskSpec | None) -> str:
         if self.kind == "bool":
             return "true or false"
         if self.kind == "choice":
@@ -139,6 +147,8 @@ class Param:
 
         Raises ``ParamError`` naming ``key``, the value and what is accepted.
         """
+        if self.auto and isinstance(value, str) and value.strip().lower() == "auto":
+            return "auto"
         try:
             if self.kind == "bool":
                 return self._bool(value)

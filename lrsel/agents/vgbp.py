@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from lrsel.agents.auto import AUTO_Q_PARAMS, make_auto_prior
 from lrsel.agents.base import Agent
 from lrsel.agents.groups import (
     exploration_params,
@@ -144,9 +145,12 @@ class VgbpLstd(RbfVgbp):
         **COMMON_PARAMS,
         **rbf_params(),
         "lam": Float(0.3, "eligibility trace decay λ", 0.0, 1.0),
-        "q": Float(0.5, "A0 = q I, the LSTD initialisation (section 7-1-1)", 0.0, above=True),
+        "q": Float(0.5, "A0 = q I, the LSTD initialisation (section 7-1-1); auto: start at "
+                   "q_auto_start, x10 when the critic overfits (F3)", 0.0, above=True,
+                   auto=True),
         "solve_every": Int(1, "solve the critic every n trials", minimum=1),
-    }
+        **AUTO_Q_PARAMS,
+    }  # fmt: skip
 
     @classmethod
     def memory_bytes(cls, task, params) -> dict[str, float]:
@@ -157,10 +161,23 @@ class VgbpLstd(RbfVgbp):
 
     def make_critic(self):
         p = self.p
+        self.auto_q = make_auto_prior(self.task, p) if p["q"] == "auto" else None
+        q = self.auto_q.q if self.auto_q is not None else p["q"]
         return LstdCritic(
-            make_rbf(p), gamma=self.gamma, lam=p["lam"], q=p["q"], b0=0.0, mode="batched",
+            make_rbf(p), gamma=self.gamma, lam=p["lam"], q=q, b0=0.0, mode="batched",
             block_trials=p["solve_every"], cond_warn=None, cache_jacobian=True,
         )  # fmt: skip
+
+    def observe(self, s, a, r, s_next, terminal) -> None:
+        super().observe(s, a, r, s_next, terminal)
+        if self.auto_q is not None and not self.greedy:
+            self.auto_q.observe_reward(r)
+
+    def end_trial(self) -> None:
+        super().end_trial()
+        if self.auto_q is not None and not self.greedy:
+            if self.critic.trials % self.critic.block_trials == 0:  # θ was just solved
+                self.auto_q.check(self.critic)
 
 
 @register("vgbp-td", tags=("critic-only", "model-learning", "ch6"))

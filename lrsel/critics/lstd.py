@@ -235,6 +235,18 @@ class LstdSystem:
             self.solve()
             self.condition_number()
 
+    def set_prior(self, q: float) -> None:
+        """Replace ``A₀ = qI`` by the new q, keeping every recorded step: A ← A + (q' − q)I,
+        θ re-solved (O(n³)). The result equals LSTD started with A₀ = q'I on the same data
+        (b₀ is kept)."""
+        q = as_positive(q, "q")
+        self.flush()
+        self.A[np.diag_indices(self.n)] += q - self.q
+        self.q = q
+        self._lu = None
+        self.resync()
+        self.condition_number()
+
     def forget(self, eta: float, restore_prior: bool = True) -> None:
         """Discount old statistics: ``A ← ηA (+ (1-η) A₀)``, ``b ← ηb`` (eqs 2-64, 4-10).
 
