@@ -1,0 +1,358 @@
+"""Chapter 5's policy Hessians and the learning-parameter-free options of issue 17.
+
+Writes docs/results/hessian.md (claims C5.1-C5.9 and F6) and docs/results/parameter-free.md
+(q=auto, model_k=auto / model_scaling=auto, and the VAC eigenvalue step once ``vac-lstd``
+exists). Every measurement is continuable: a finished one is stored as JSON (or as a run
+folder with summary.json) under --out and not run again.
+
+    python scripts/reproduce_hessian.py [--out runs/reproduce_hessian] [--auto-reps 5]
+        [--model-reps 3] [--hmdp-trials 500] [--h2-trials 50] [--only hessian|free]
+
+What runs without the actor-critic agents (main at the time of writing):
+  * ASP on the n = 5 quadratic (C5.8), plain and with Spall's feedback, 50 seeds;
+  * the scalar LQ problem of F6 (HMDP, Gauss-Newton, H2 against closed forms; BFGS);
+  * HMDP on the pendulum at ϑ = 0 (C5.1-C5.3), a fixed Gaussian policy, 10x10 RBFs;
+  * H2 on the pendulum at ϑ = 0 (C5.5) with Monte-Carlo values in place of VAC's critic;
+  * vgbp-lstd with q=auto and with model_k=auto model_scaling=auto, 200 trials.
+What needs ``vac-lstd`` (registered by the actor-critic branch): ϑ* (a VAC-learned policy),
+BFGS along VAC/NAC updates (C5.6, C5.7), ASP with LSTD-Q gradients (C5.9), and
+``vac-lstd --set actor_step=eig hessian=h2``. The script runs those once ``vac-lstd`` is
+registered and reports them as pending otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from lrsel.agents import agent_class
+from lrsel.agents.base import Agent
+from lrsel.agents.registry import AGENTS, _load_all
+from lrsel.analysis import mean_ci, read_repetitions
+from lrsel.experiment import RunConfig, run_experiment, run_repetition
+from lrsel.features import RbfGrid
+from lrsel.hessians import H2, Asp, Bfgs, GaussNewton, Hmdp, eigen_summary
+from lrsel.policies import GaussianPolicy
+from lrsel.records import atomic_write_text
+from lrsel.spec import load_spec
+
+ROOT = Path(__file__).resolve().parents[1]
+PEND = "pendulum-swingup"
+CMD = "python scripts/reproduce_hessian.py"
+REPORT_ONLY = False
+
+
+def stored(path: Path, compute):
+    """The JSON at ``path``, computed (and written atomically) if absent."""
+    if path.is_file():
+        return json.loads(path.read_text())
+    print(f"== {path.stem}", flush=True)
+    data = compute()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(path, json.dumps(data, indent=1))
+    return data
+
+
+# -- statistics ------------------------------------------------------------------------
+def angle_spread(G: np.ndarray) -> dict:
+    """M8: std of the angles (deg) of each estimate to the mean direction, and of all
+    pairwise angles."""
+    U = G / np.linalg.norm(G, axis=1, keepdims=True)
+    mean = U.mean(0)
+    mean /= np.linalg.norm(mean)
+    to_mean = np.degrees(np.arccos(np.clip(U @ mean, -1, 1)))
+    C = np.clip(U @ U.T, -1, 1)
+    iu = np.triu_indices(len(G), 1)
+    pair = np.degrees(np.arccos(C[iu]))
+    return {"to_mean_std_deg": float(to_mean.std(ddof=1)), "pairwise_std_deg": float(pair.std()),
+            "to_mean_mean_deg": float(to_mean.mean()),
+            "norm_mean": float(np.linalg.norm(G, axis=1).mean()),
+            "norm_std": float(np.linalg.norm(G, axis=1).std(ddof=1))}  # fmt: skip
+
+
+def eig_stats(Hs: np.ndarray) -> dict:
+    """M9 over estimates ``(N, n, n)``."""
+    s = eigen_summary(Hs)
+    out = {}
+    for k in ("lam_max", "lam_absmax", "lam_min", "abs_min"):
+        out[k] = [float(np.mean(s[k])), float(np.std(s[k], ddof=1))]
+    out["negative_definite"] = float(np.mean(s["negative_definite"]))
+    out["cond_median"] = float(np.median(s["cond"]))
+    out["n"] = int(len(Hs))
+    return out
+
+
+# -- C5.8: ASP on the n = 5 quadratic ---------------------------------------------------
+def asp_quadratic(seeds: int = 50) -> dict:
+    its = (25, 50, 100, 200, 400)
+    out = {}
+    for feedback in (False, True):
+        errs = {k: [] for k in its}
+        for seed in range(seeds):
+            rng = np.random.default_rng(seed)
+            est = Asp(5, 0.1, feedback=feedback)
+            x = rng.normal(size=5)
+            for k in range(1, its[-1] + 1):
+                G = est.perturbation(rng)
+                dG = (x + 0.1 * G + 0.1 * rng.standard_normal(5)) - (
+                    x - 0.1 * G + 0.1 * rng.standard_normal(5))  # fmt: skip
+                est.update(dG, G)
+                if k in errs:
+                    errs[k].append(float(np.abs(np.linalg.eigvalsh(est.hessian()) - 1).max()))
+        out["feedback" if feedback else "plain"] = {
+            str(k): [float(np.median(v)), float(np.percentile(v, 25)), float(np.percentile(v, 75))]
+            for k, v in errs.items()
+        }  # fmt: skip
+    out["seeds"] = seeds
+    return out
+
+
+# -- F6: the scalar LQ problem -----------------------------------------------------------
+def lq_problem() -> dict:
+    sys.path.insert(0, str(ROOT / "tests"))
+    import test_hessians as lq  # the closed forms live with the tests
+
+    g_true, H_true = lq.fd_gradient_hessian(lq.THETA)
+    h2_true = lq.finite_horizon_h2(lq.THETA) / lq.K
+    rows = []
+    for n in (1_000, 10_000, 100_000):
+        hm = Hmdp(2, 1.0, batch=n)
+        h2 = H2(2, clip_negative=False, batch=n)
+        lq.simulate(n, seed=n, hmdp=hm, h2=h2)
+        gn = GaussNewton(2)
+        for g in hm.gradient():
+            gn.observe(g)
+
+        def rel(a, b):
+            return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+        rows.append({
+            "trajectories": n,
+            "hmdp": rel(hm.hessian().mean(0), H_true / lq.K),
+            "h2": rel(h2.hessian().mean(0), h2_true),
+            "gauss_newton": rel(gn.hessian(), np.outer(g_true, g_true) / lq.K**2),
+            "hmdp_eigs": np.linalg.eigvalsh(hm.hessian().mean(0)).tolist(),
+        })  # fmt: skip
+    return {"true_eigs": np.linalg.eigvalsh(H_true / lq.K).tolist(),
+            "h2_eigs": np.linalg.eigvalsh(h2_true).tolist(), "rows": rows, "K": lq.K}  # fmt: skip
+
+
+# -- fixed Gaussian policies on the pendulum --------------------------------------------
+class FixedGaussian(Agent):
+    """A Gaussian policy that does not learn; records ψ, φ and r of every step."""
+
+    name = "fixed-gaussian"
+
+    def __init__(self, task, policy: GaussianPolicy, rng, offset: float = 0.0) -> None:
+        super().__init__(task, {}, rng)
+        self.policy, self.offset = policy, offset
+        self.trials: list[dict] = []
+
+    def begin_trial(self, s0):
+        self.psi, self.phi, self.r = [], [], []
+
+    def act(self, s):
+        phi = self.policy.phi(s)
+        mu = self.policy.mean_from(phi)
+        a = self.policy.sample_from(phi, self.rng)
+        self.phi.append(phi)
+        self.psi.append(self.policy.score_from(phi, a, mu))
+        self.last_greedy_action = mu
+        return a
+
+    def observe(self, s, a, r, s_next, terminal):
+        self.r.append(r + self.offset)
+
+    def end_trial(self):
+        self.trials.append({"psi": np.array(self.psi), "phi": np.array(self.phi),
+                            "r": np.array(self.r)})  # fmt: skip
+
+
+def pendulum_policy(theta) -> GaussianPolicy:
+    f = RbfGrid([-math.pi, -25.0], [math.pi, 25.0], [10, 10])  # Table 4-2
+    return GaussianPolicy(f, 1, 1.0, theta0=theta)
+
+
+def rollouts(trials: int, seed: int, theta=0.0, offset: float = 0.0) -> list[dict]:
+    spec = load_spec(PEND)
+    agent = FixedGaussian(spec, pendulum_policy(theta), np.random.default_rng(seed), offset)
+    config = RunConfig(PEND, "fixed-gaussian", {}, trials=trials, seed=seed)
+    run_repetition(config, 0, agent=agent)
+    return agent.trials
+
+
+def hmdp_pendulum(trials: int) -> dict:
+    """C5.1-C5.3 at ϑ = 0: one HMDP estimate per 100-step trial, γ = 0.97."""
+    data = rollouts(trials, seed=51)
+    out = {}
+    for form, new_term in (("printed", True), ("kakade", False)):
+        Hs, Gs = [], []
+        for t in data:
+            est = Hmdp(100, 0.97, discount_new_term=new_term)
+            for psi, phi, r in zip(t["psi"], t["phi"], t["r"], strict=True):
+                est.observe(psi, -np.outer(phi, phi), r)  # ∂²ln π = −φφᵀ/σ², σ = 1
+            Hs.append(est.hessian())
+            Gs.append(est.gradient())
+        out[form] = {"eig": eig_stats(np.array(Hs)), "grad": angle_spread(np.array(Gs))}
+    out["trials"] = trials
+    out["steps"] = int(len(data[0]["r"]))
+    return out
+
+
+def h2_pendulum(trials: int) -> dict:
+    """C5.5 at ϑ = 0 with rewards + 150 (5-16): H2 = (1/k) Σ Ṽ ∂²ln π (5-17, 5-18), Ṽ the
+    rescaled Monte-Carlo return of the shifted rewards (no critic on main)."""
+    data = rollouts(trials, seed=55, offset=150.0)
+    gam = 0.97
+    Hs, rmin = [], np.inf
+    for t in data:
+        r = t["r"]
+        rmin = min(rmin, r.min())
+        T = r.size
+        g = gam ** np.arange(T)
+        G = np.cumsum((r * g)[::-1])[::-1] / g
+        V = G / (1 - gam ** (T - np.arange(T)))
+        est = H2(100)
+        for phi, v in zip(t["phi"], V, strict=True):
+            est.observe(-np.outer(phi, phi), v)
+        Hs.append(est.hessian())
+    stats = eig_stats(np.array(Hs))
+    absmax = eigen_summary(np.array(Hs))["lam_absmax"]
+    stats["eig_step"] = [float(np.mean(1 / np.abs(absmax))), float(np.std(1 / np.abs(absmax)))]
+    stats["min_shifted_reward"] = float(rmin)
+    stats["steps"] = int(len(data[0]["r"]))
+    stats["trials"] = trials
+    return stats
+
+
+def bfgs_noise() -> dict:
+    """BFGS with exact gradients recovers a quadratic's Hessian; with noisy gradients and
+    small steps (as in 5-2-1) it does not settle (C5.7 mechanism), on the n = 5 quadratic."""
+    rng = np.random.default_rng(7)
+    out = {}
+    for noise in (0.0, 0.01, 0.1):
+        est = Bfgs(5, h0=1.0)
+        x = rng.normal(size=5)
+        for _ in range(50):
+            est.observe(x, x + noise * rng.standard_normal(5))
+            x = x - 0.05 * (x + noise * rng.standard_normal(5))
+        lam = np.linalg.eigvalsh(est.hessian())
+        ch = est.changes
+        out[str(noise)] = {
+            "eigs": lam.tolist(), "first10_change": float(np.mean(ch[:10])),
+            "last10_change": float(np.mean(ch[-10:])), "updates": est.updates,
+        }  # fmt: skip
+    return out
+
+
+# -- parameter-free studies -------------------------------------------------------------
+def study(
+    root: Path, name: str, agent: str, overrides: dict, reps: int, trials: int = 200,
+    save_agents: bool = False,
+):  # fmt: skip
+    out = root / name
+    summary = out / "summary.json"
+    if summary.is_file():
+        data = json.loads(summary.read_text())
+        if data["reps"] == reps and data["trials"] == trials:
+            return data
+    if REPORT_ONLY:
+        return None
+    spec = load_spec(PEND)
+    params = agent_class(agent).resolve_params(spec, overrides)
+    config = RunConfig(PEND, agent, params, "nominal", trials, reps, 0)
+    print(f"== {name}: {reps} x {trials} trials", flush=True)
+    return run_experiment(config, out, workers=1, progress=True, save_agents=save_agents)
+
+
+def tail_stats(run_dir: Path) -> dict | None:
+    if not any(run_dir.glob("rep-*.csv")):
+        return None
+    reps = read_repetitions(run_dir)
+    ret = reps["return"]
+    tail = max(1, int(round(0.1 * ret.shape[1])))
+    per = ret[:, -tail:].mean(1)
+    mean, lo, hi = mean_ci(per[:, None])
+    return {"final": float(mean[0]), "ci": [float(lo[0]), float(hi[0])],
+            "reps": int(ret.shape[0]), "per_rep": per.tolist()}  # fmt: skip
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=ROOT / "runs" / "reproduce_hessian")
+    ap.add_argument("--auto-reps", type=int, default=5)
+    ap.add_argument("--model-reps", type=int, default=3)
+    ap.add_argument("--hmdp-trials", type=int, default=500)
+    ap.add_argument("--h2-trials", type=int, default=50)
+    ap.add_argument("--only", choices=("hessian", "free"), default=None)
+    ap.add_argument("--report-only", action="store_true",
+                    help="run nothing new; report the repetitions already finished")  # fmt: skip
+    args = ap.parse_args(argv)
+    global REPORT_ONLY
+    REPORT_ONLY = args.report_only
+    out = args.out
+    res: dict = {}
+    if args.only != "free":
+        res["asp"] = stored(out / "asp_quadratic.json", asp_quadratic)
+        res["lq"] = stored(out / "lq.json", lq_problem)
+        res["bfgs"] = stored(out / "bfgs_quadratic.json", bfgs_noise)
+        res["hmdp"] = stored(out / f"hmdp_pendulum_{args.hmdp_trials}.json",
+                             lambda: hmdp_pendulum(args.hmdp_trials))  # fmt: skip
+        res["h2"] = stored(out / f"h2_pendulum_{args.h2_trials}.json",
+                           lambda: h2_pendulum(args.h2_trials))  # fmt: skip
+        from reproduce_hessian_docs import write_hessian_md
+
+        write_hessian_md(res, ROOT / "docs" / "results" / "hessian.md", CMD)
+    if args.only != "hessian":
+        free = {}
+        study(out, "vgbp-lstd_q-auto", "vgbp-lstd", {"q": "auto"}, args.auto_reps,
+              save_agents=True)  # fmt: skip
+        free["q_auto"] = tail_stats(out / "vgbp-lstd_q-auto")
+        free["q_auto_history"] = q_auto_history(out / "vgbp-lstd_q-auto", args.auto_reps)
+        study(out, "vgbp-lstd_model-auto", "vgbp-lstd",
+              {"model_k": "auto", "model_scaling": "auto"}, args.model_reps,
+              save_agents=True)  # fmt: skip
+        free["model_auto"] = tail_stats(out / "vgbp-lstd_model-auto")
+        free["model_history"] = model_history(out / "vgbp-lstd_model-auto", args.model_reps)
+        _load_all()
+        free["vac"] = "vac-lstd" in AGENTS
+        if free["vac"]:
+            study(out, "vac-lstd_eig-h2", "vac-lstd", {"actor_step": "eig", "hessian": "h2"},
+                  args.auto_reps)  # fmt: skip
+            free["vac_eig"] = tail_stats(out / "vac-lstd_eig-h2")
+            study(out, "vac-lstd", "vac-lstd", {}, args.auto_reps)
+            free["vac_tuned"] = tail_stats(out / "vac-lstd")
+        from reproduce_hessian_docs import write_free_md
+
+        write_free_md(free, ROOT / "docs" / "results" / "parameter-free.md", CMD, args)
+    return 0
+
+
+def model_history(run_dir: Path, reps: int) -> list:
+    """Per repetition, the (samples seen, K, W) of each selection, from the saved agents."""
+    out = []
+    for r in range(reps):
+        path = run_dir / f"rep-{r:03d}.agent"
+        out.append(
+            [list(h) for h in Agent.load(path).model.selection.history] if path.is_file() else []
+        )
+    return out
+
+
+def q_auto_history(run_dir: Path, reps: int) -> list:
+    """Per repetition, the (trial, new q, reason) of each A₀ restart, from the saved agents."""
+    return [
+        [list(h) for h in Agent.load(run_dir / f"rep-{r:03d}.agent").auto_q.history]
+        for r in range(reps)
+        if (run_dir / f"rep-{r:03d}.agent").is_file()
+    ]
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    sys.exit(main())
