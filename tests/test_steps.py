@@ -215,3 +215,20 @@ def test_an_agent_takes_a_step_rule_by_name(rule, kind):  # fmt: skip
     p = resolve("x", params, load_spec("pendulum-swingup"), {"actor_step": rule})
     step = make_actor_step(p)
     assert isinstance(step, kind) and step.needs_hessian == (rule in ("lm", "eig"))
+
+
+def test_eigenvalue_step_is_stable_on_a_concave_quadratic():
+    """α = 1/|λ_absmax| (LeCun et al. 1993): gradient ascent on ½xᵀHx, H negative definite,
+    contracts every eigen-direction (|1 − λ_i/λ_max| < 1), while 2.5/|λ_absmax| diverges."""
+    H = random_definite(5, -1.0, 11)
+    x = np.ones(5)
+    rule = EigenvalueStep()
+    norms = []
+    for _ in range(200):
+        x = x + rule.step(H @ x, H)
+        norms.append(np.linalg.norm(x))
+    assert all(b <= a for a, b in zip(norms, norms[1:], strict=False)) and norms[-1] < 1e-3
+    y = np.ones(5)
+    for _ in range(50):
+        y = y + 2.5 * rule.step(H @ y, H)
+    assert np.linalg.norm(y) > 1e3
