@@ -186,9 +186,9 @@ def rollouts(trials: int, seed: int, theta=0.0, offset: float = 0.0) -> list[dic
     return agent.trials
 
 
-def hmdp_pendulum(trials: int) -> dict:
-    """C5.1-C5.3 at ϑ = 0: one HMDP estimate per 100-step trial, γ = 0.97."""
-    data = rollouts(trials, seed=51)
+def hmdp_pendulum(trials: int, theta=0.0) -> dict:
+    """C5.1-C5.3 at ϑ (0 or ϑ*): one HMDP estimate per 100-step trial, γ = 0.97."""
+    data = rollouts(trials, seed=51, theta=theta)
     out = {}
     for form, new_term in (("printed", True), ("kakade", False)):
         Hs, Gs = [], []
@@ -204,10 +204,10 @@ def hmdp_pendulum(trials: int) -> dict:
     return out
 
 
-def h2_pendulum(trials: int) -> dict:
+def h2_pendulum(trials: int, theta=0.0) -> dict:
     """C5.5 at ϑ = 0 with rewards + 150 (5-16): H2 = (1/k) Σ Ṽ ∂²ln π (5-17, 5-18), Ṽ the
     rescaled Monte-Carlo return of the shifted rewards (no critic on main)."""
-    data = rollouts(trials, seed=55, offset=150.0)
+    data = rollouts(trials, seed=55, theta=theta, offset=150.0)
     gam = 0.97
     Hs, rmin = [], np.inf
     for t in data:
@@ -305,6 +305,15 @@ def main(argv=None) -> int:
                              lambda: hmdp_pendulum(args.hmdp_trials))  # fmt: skip
         res["h2"] = stored(out / f"h2_pendulum_{args.h2_trials}.json",
                            lambda: h2_pendulum(args.h2_trials))  # fmt: skip
+        theta_star = vac_theta_star(out)
+        if theta_star is not None:
+            n_h, n_2 = args.hmdp_trials, args.h2_trials
+            res["hmdp_star"] = stored(
+                out / f"hmdp_pendulum_star_{n_h}.json", lambda: hmdp_pendulum(n_h, theta_star)
+            )
+            res["h2_star"] = stored(
+                out / f"h2_pendulum_star_{n_2}.json", lambda: h2_pendulum(n_2, theta_star)
+            )
         from reproduce_hessian_docs import write_hessian_md
 
         write_hessian_md(res, ROOT / "docs" / "results" / "hessian.md", CMD)
@@ -320,7 +329,7 @@ def main(argv=None) -> int:
         free["model_auto"] = tail_stats(out / "vgbp-lstd_model-auto")
         free["model_history"] = model_history(out / "vgbp-lstd_model-auto", args.model_reps)
         _load_all()
-        free["vac"] = "vac-lstd" in AGENTS
+        free["vac"] = "vac-lstd" in AGENTS and "actor_step" in agent_class("vac-lstd").params
         if free["vac"]:
             study(out, "vac-lstd_eig-h2", "vac-lstd", {"actor_step": "eig", "hessian": "h2"},
                   args.auto_reps)  # fmt: skip
@@ -331,6 +340,20 @@ def main(argv=None) -> int:
 
         write_free_md(free, ROOT / "docs" / "results" / "parameter-free.md", CMD, args)
     return 0
+
+
+def vac_theta_star(out: Path):
+    """ϑ*: the policy of one ``vac-lstd`` repetition after 200 trials with its tuned
+    parameters (the thesis' "optimal policy vector learned with regular VAC"); None while
+    ``vac-lstd`` is not registered."""
+    _load_all()
+    if "vac-lstd" not in AGENTS:
+        return None
+    study(out, "vac-lstd_theta-star", "vac-lstd", {}, 1, save_agents=True)
+    if REPORT_ONLY and not (out / "vac-lstd_theta-star" / "rep-000.agent").is_file():
+        return None
+    agent = Agent.load(out / "vac-lstd_theta-star" / "rep-000.agent")
+    return np.array(agent.policy.params, dtype=float)
 
 
 def model_history(run_dir: Path, reps: int) -> list:

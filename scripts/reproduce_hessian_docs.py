@@ -33,6 +33,21 @@ def _within(value, mean, std, n) -> bool:
     return lo <= value <= hi
 
 
+def star_row(res: dict, key: str, claim: str, value: float) -> str:
+    """The ϑ* row of C5.1, or 'pending' while no VAC-learned ϑ* exists."""
+    if key not in res:
+        return f"| {claim} | {value} | pending (needs the VAC-learned ϑ*) | pending |"
+    e = res[key]["printed"]["eig"]
+    m, sd, n = e["lam_max"][0], e["lam_max"][1], e["n"]
+    lo, hi = _ci(m, sd, n)
+    ok = "reproduced" if lo <= value <= hi else "differs"
+    return (
+        f"| {claim} | {value} | {m:.3g} (95 % CI {lo:.3g} .. {hi:.3g}); negative definite in "
+        f"{e['negative_definite']:.0%}; gradient spread "
+        f"{res[key]['printed']['grad']['to_mean_std_deg']:.1f}° | {ok} |"
+    )
+
+
 def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
     h, h2, asp, lq, bf = res["hmdp"], res["h2"], res["asp"], res["lq"], res["bfgs"]
     pr, ka = h["printed"], h["kakade"]
@@ -92,7 +107,7 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
         f"| C5.1 HMDP mean largest eigenvalue at ϑ = 0 | −23 | {lmx[0]:.3g} (95 % CI "
         f"{_ci(lmx[0], lmx[1], n)[0]:.3g} .. {_ci(lmx[0], lmx[1], n)[1]:.3g}) | "
         f"{'reproduced' if c51 else 'differs'} |",
-        "| C5.1 at ϑ* | −22 | pending (needs the VAC-learned ϑ*) | pending |",
+        star_row(res, "hmdp_star", "C5.1 at ϑ*", -22),
         f"| C5.2 HMDP gradient spread at ϑ = 0 | 86 | {spread:.1f}° (to the mean), "
         f"{pr['grad']['pairwise_std_deg']:.1f}° (pairwise) | "
         f"{'reproduced (within 15 %)' if abs(spread - 86) <= 0.15 * 86 else 'differs'} |",
@@ -261,7 +276,8 @@ def write_free_md(free: dict, path: Path, cmd: str, args) -> None:
     else:
         lines.append(
             "| `vac-lstd --set actor_step=eig hessian=h2` (F2, F7) | pending: `vac-lstd` is not "
-            "registered on this branch; the script runs it (and tuned VAC) once it is | | | | |"
+            "registered on this branch (or not yet wired to `lrsel.agents.second_order`); the "
+            "script runs it and tuned VAC once it is | | | | |"
         )
     lines += ["", "## q=auto: what it did", ""]
     hist = free.get("q_auto_history") or []
