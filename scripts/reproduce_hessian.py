@@ -34,6 +34,7 @@ from lrsel.agents import agent_class
 from lrsel.agents.base import Agent
 from lrsel.agents.registry import AGENTS, _load_all
 from lrsel.analysis import mean_ci, read_repetitions
+from lrsel.critics import LstdQCritic
 from lrsel.experiment import RunConfig, run_experiment, run_repetition
 from lrsel.features import RbfGrid
 from lrsel.hessians import H2, Asp, Bfgs, GaussNewton, Hmdp, eigen_summary
@@ -173,6 +174,96 @@ class FixedGaussian(Agent):
                             "r": np.array(self.r)})  # fmt: skip
 
 
+class FixedGaussianLstdq(FixedGaussian):
+    """The thesis' "NonUpdateVAC": a fixed Gaussian policy whose gradient VAC's critic
+    learns within each trial (LSTD-Q(λ) over [φ_c; ψ], λ = 0.6, A₀ = 10⁻³I, per step; F =
+    Φ/N, eqs 4-5 … 4-8 with no forgetting). Per trial it keeps w (natural gradient), F w
+    (vanilla) and, with ``h2=True``, H₂ from the critic's V (5-17, 5-18). The critic is
+    restarted at every trial (one trial = one estimate, as in 4-3 and 5-1-3)."""
+
+    def __init__(self, task, policy, rng, offset: float = 0.0, h2: bool = False) -> None:
+        super().__init__(task, policy, rng, offset)
+        self.h2 = h2
+        self.estimates: list[dict] = []
+
+    def begin_trial(self, s0):
+        super().begin_trial(s0)
+        n = self.policy.n_params
+        self.critic = LstdQCritic(self.policy.features, n, gamma=0.97, lam=0.6, q=1e-3,
+                                  cond_warn=None)  # fmt: skip
+        self.Phi = np.zeros((n, n))
+        self.H2 = H2(n)
+
+    def observe(self, s, a, r, s_next, terminal):
+        super().observe(s, a, r, s_next, terminal)
+        phi, psi = self.phi[-1], self.psi[-1]
+        self.critic.observe(s, r + self.offset, s_next, terminal, psi=psi)
+        self.Phi += np.outer(phi, phi)  # σ = 1
+        if self.h2:
+            self.H2.observe(-np.outer(phi, phi), float(self.critic.theta @ phi))
+
+    def end_trial(self):
+        w = self.critic.w.copy()
+        F = self.Phi / len(self.r)
+        est = {"w": w, "Fw": F @ w}
+        if self.h2:
+            est["H2"] = self.H2.hessian()
+        self.estimates.append(est)
+
+
+def gradient_estimates(theta, trials: int, seed: int, offset=0.0, h2=False) -> list[dict]:
+    spec = load_spec(PEND)
+    agent = FixedGaussianLstdq(spec, pendulum_policy(theta), np.random.default_rng(seed),
+                               offset, h2)  # fmt: skip
+    run_repetition(RunConfig(PEND, "fixed-gaussian", {}, trials=trials, seed=seed), 0,
+                   agent=agent)  # fmt: skip
+    return agent.estimates
+
+
+def vac_gradients(trials: int, theta=0.0) -> dict:
+    """C4.17 / C5.4: the spread of one-trial natural (w) and vanilla (F w) gradients."""
+    est = gradient_estimates(theta, trials, seed=47)
+    return {
+        "natural": angle_spread(np.array([e["w"] for e in est])),
+        "vanilla": angle_spread(np.array([e["Fw"] for e in est])),
+        "trials": trials,
+    }
+
+
+def h2_critic(trials: int, theta=0.0) -> dict:
+    """C5.5 as in 5-1-3: rewards + 150, Ṽ = max(V, 0) of VAC's critic, one trial each."""
+    est = gradient_estimates(theta, trials, seed=56, offset=150.0, h2=True)
+    Hs = np.array([e["H2"] for e in est])
+    stats = eig_stats(Hs)
+    absmax = eigen_summary(Hs)["lam_absmax"]
+    stats["eig_step"] = [float(np.mean(1 / np.abs(absmax))), float(np.std(1 / np.abs(absmax)))]
+    stats["trials"] = trials
+    return stats
+
+
+def asp_pendulum(iterations: int, chi: float = 0.1, theta=0.0) -> dict:
+    """C5.9 at ϑ: each ASP iteration runs one trial at ϑ + χΓ and one at ϑ − χΓ, each with
+    a fresh critic, and uses the difference of their vanilla gradients (F w)."""
+    n = 100
+    base = np.zeros(n) + theta
+    rng = np.random.default_rng(59)
+    est = Asp(n, chi)
+    changes, snapshots = [], []
+    for i in range(1, iterations + 1):
+        G = est.perturbation(rng)
+        plus = gradient_estimates(base + chi * G, 1, seed=10_000 + 2 * i)[0]["Fw"]
+        minus = gradient_estimates(base - chi * G, 1, seed=10_001 + 2 * i)[0]["Fw"]
+        est.update(plus - minus, G)
+        snapshots.append(est.hessian().copy())
+        if i > 20:
+            H, old = snapshots[-1], snapshots[-21]
+            changes.append(float(np.linalg.norm(H - old) / np.linalg.norm(H)))
+    converged = next((i + 21 for i, c in enumerate(changes) if c < 0.05), None)
+    return {"eig": eig_stats(est.hessian()[None]), "iterations": iterations, "chi": chi,
+            "first_change_below_5pct": converged,
+            "change_at_end": changes[-1] if changes else None}  # fmt: skip
+
+
 def pendulum_policy(theta) -> GaussianPolicy:
     f = RbfGrid([-math.pi, -25.0], [math.pi, 25.0], [10, 10])  # Table 4-2
     return GaussianPolicy(f, 1, 1.0, theta0=theta)
@@ -289,6 +380,8 @@ def main(argv=None) -> int:
     ap.add_argument("--model-reps", type=int, default=3)
     ap.add_argument("--hmdp-trials", type=int, default=500)
     ap.add_argument("--h2-trials", type=int, default=50)
+    ap.add_argument("--grad-trials", type=int, default=100)
+    ap.add_argument("--asp-iterations", type=int, default=200)
     ap.add_argument("--only", choices=("hessian", "free"), default=None)
     ap.add_argument("--report-only", action="store_true",
                     help="run nothing new; report the repetitions already finished")  # fmt: skip
@@ -305,6 +398,12 @@ def main(argv=None) -> int:
                              lambda: hmdp_pendulum(args.hmdp_trials))  # fmt: skip
         res["h2"] = stored(out / f"h2_pendulum_{args.h2_trials}.json",
                            lambda: h2_pendulum(args.h2_trials))  # fmt: skip
+        res["vac_grad"] = stored(out / f"vac_gradients_{args.grad_trials}.json",
+                                 lambda: vac_gradients(args.grad_trials))  # fmt: skip
+        res["h2_critic"] = stored(out / f"h2_critic_{args.h2_trials}.json",
+                                  lambda: h2_critic(args.h2_trials))  # fmt: skip
+        res["asp_pend"] = stored(out / f"asp_pendulum_{args.asp_iterations}.json",
+                                 lambda: asp_pendulum(args.asp_iterations))  # fmt: skip
         theta_star = vac_theta_star(out)
         if theta_star is not None:
             n_h, n_2 = args.hmdp_trials, args.h2_trials
