@@ -33,6 +33,24 @@ def _within(value, mean, std, n) -> bool:
     return lo <= value <= hi
 
 
+def asp_row(res: dict) -> str:
+    if "asp_pend" not in res:
+        return ("| C5.9 ASP on the pendulum at ϑ* | ≈200 iterations; not negative definite | "
+                "pending | pending |")  # fmt: skip
+    a = res["asp_pend"]
+    e = a["eig"]
+    conv = a["first_change_below_5pct"] or f"— (not within {a['iterations']})"
+    nd = e["lam_max"][0] < 0
+    verdict = "negative definite: differs" if nd else "not negative definite: reproduced"
+    return (
+        f"| C5.9 ASP on the pendulum (ϑ = 0 here; ϑ* pending), χ = {a['chi']}, one-trial "
+        f"LSTD-Q vanilla gradients at ϑ ± χΓ | converges in ≈200 iterations; not negative "
+        f"definite | ‖H̃_k − H̃_(k−20)‖/‖H̃_k‖ < 5 % first at iteration {conv}; at the end "
+        f"{a['change_at_end']:.2g}; λ_max {e['lam_max'][0]:.3g}, λ_min {e['lam_min'][0]:.3g} "
+        f"after {a['iterations']} iterations | {verdict} |"
+    )
+
+
 def star_row(res: dict, key: str, claim: str, value: float) -> str:
     """The ϑ* row of C5.1, or 'pending' while no VAC-learned ϑ* exists."""
     if key not in res:
@@ -120,6 +138,36 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
         f"{spread:.1f}° vs the thesis' 2.7° / 13.3° (our VAC/NAC spreads pending) | "
         f"{'reproduced against the thesis values' if spread > 3 * 13.3 else 'differs'} |",
     ]
+    if "vac_grad" in res:
+        vg = res["vac_grad"]
+        nat, van = vg["natural"]["to_mean_std_deg"], vg["vanilla"]["to_mean_std_deg"]
+        ok = nat >= 3 * van and 13.3 / 2 <= nat <= 26.6 and 2.7 / 2 <= van <= 5.4
+        c417 = "reproduced" if ok else "differs"
+        lines.append(
+            f"| C4.17 gradient spread at ϑ = 0, one-trial LSTD-Q estimates: natural 13.3°, "
+            f"vanilla 2.7° | 13.3°; 2.7° (ratio 4.9) | natural {nat:.1f}°, vanilla {van:.1f}° "
+            f"(pairwise {vg['natural']['pairwise_std_deg']:.1f}°, "
+            f"{vg['vanilla']['pairwise_std_deg']:.1f}°), ratio {nat / van:.2g}; "
+            f"{vg['trials']} trials | {c417} (rule: natural ≥ 3× vanilla, each within a "
+            "factor 2 of the thesis) |"
+        )
+        lines.append(
+            f"| C5.4 with our own VAC/NAC spreads | ordering | HMDP {spread:.1f}° vs "
+            f"natural {nat:.1f}° and vanilla {van:.1f}° | "
+            f"{'reproduced' if spread > 2 * max(nat, van) else 'differs'} (rule: > 2×) |"
+        )
+    if "h2_critic" in res:
+        hc = res["h2_critic"]
+        ab2, cv3 = hc["lam_absmax"], abs(hc["lam_absmax"][1] / hc["lam_absmax"][0])
+        size = "reproduced" if _within(-412, ab2[0], ab2[1], hc["trials"]) else "differs in size"
+        lines.append(
+            f"| C5.5 with VAC's critic V (as in 5-1-3), {hc['trials']} one-trial estimates | "
+            f"−412; ≈ 0 | λ_absmax {ms(ab2)} (CV {cv3:.1%}); |λ|_min "
+            f"{hc['abs_min'][0]:.2g}; median cond {hc['cond_median']:.2g}; α = 1/|λ_absmax| = "
+            f"{ms(hc['eig_step'])} | {size}"
+            f"{'; stable (CV < 10 %)' if cv3 < 0.1 else '; not stable (CV ≥ 10 %)'}"
+            f"{'; badly conditioned' if hc['cond_median'] > 1e6 else ''} |"
+        )
     ab = h2["lam_absmax"]
     n2 = h2["trials"]
     cv2 = abs(ab[1] / ab[0])
@@ -149,8 +197,7 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
         f"100 iterations, {pl['200'][0]:.2f} after 200 | "
         f"{'reproduced' if min(pl['50'][0], pl['100'][0]) < 0.3 else 'not within 0.3 at ≈100'}"
         f" (with Spall's feedback: {fb['100'][0]:.2f} after 100 iterations) |",
-        "| C5.9 ASP on the pendulum at ϑ* | ≈200 iterations; not negative definite | "
-        "pending (needs LSTD-Q gradients and ϑ*) | pending |",
+        asp_row(res),
         "",
         f"H₂: {n2} trials of {h2['steps']} steps (3 s; the thesis used one 4 s trial — the "
         "task's time limit is 3 s) at ϑ = 0 with rewards + 150 (5-16; the lowest shifted "
