@@ -288,8 +288,8 @@ def run_experiment(
         Job(run, rep, observer_factory if rep == observer_rep else None)
         for rep in range(config.reps)
     ]
-    outcome = JobRunner(workers, progress, desc=config.agent).run(jobs)
-    return write_summary(run, outcome.failures)
+    JobRunner(workers, progress, desc=config.agent).run(jobs)
+    return write_summary(run)  # the failures are in the run folder (write_failure)
 
 
 def normalised_returns(returns: np.ndarray, ref: dict) -> np.ndarray:
