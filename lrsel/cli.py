@@ -1,4 +1,5 @@
-"""Command line: ``lrsel list``, ``run``, ``plot``, ``mismatch`` and ``reference``.
+"""Command line: ``lrsel list``, ``run``, ``plot``, ``mismatch``, ``sweep``, ``sensitivity``
+and ``reference``.
 
 Exit codes: 0 done; 1 a repetition failed (the others finished) or results could not be
 written; 2 bad input (one line, nothing written); 130/143 stopped by SIGINT/SIGTERM
@@ -271,6 +272,71 @@ def cmd_mismatch(args: argparse.Namespace) -> int:
     return _report_failures(args, failures, out)
 
 
+def _sweep_from_args(args: argparse.Namespace):
+    from lrsel.sweep import Sweep, parse_grid, parse_random
+
+    _at_least(1, trials=args.trials, reps=args.reps, workers=args.workers)
+    _at_least(0, seed=args.seed, samples=args.samples)
+    _at_least(0, eval_every=args.eval_every, eval_trials=args.eval_trials)
+    agents = tuple(a.strip() for a in args.agent.split(",") if a.strip())
+    variants = tuple(v.strip() for v in args.variant.split(",") if v.strip())
+    grid = dict(parse_grid(g) for g in args.grid)
+    zipped = dict(parse_grid(z, "--zip") for z in args.zip)
+    for option, pairs in (("--grid", args.grid), ("--zip", args.zip)):
+        keys = [parse_grid(t, option)[0] for t in pairs]
+        dup = next((k for k in keys if keys.count(k) > 1), None)
+        if dup:
+            raise UserError(f"parameter {dup} is given twice with {option}")
+    return Sweep(
+        args.task, agents, grid, zipped, tuple(parse_random(r) for r in args.random),
+        samples=args.samples or 0,
+        design="one-at-a-time" if args.one_at_a_time else "factorial",
+        reps=args.reps, trials=args.trials, variants=variants or ("nominal",), seed=args.seed,
+        overrides=_parse_sets(args.set), eval_every=args.eval_every or 0,
+        eval_trials=args.eval_trials or 0,
+    )  # fmt: skip
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from functools import partial
+
+    from lrsel.jobs import RunStopped
+    from lrsel.ray_backend import make_backend, ray_available
+    from lrsel.sweep import plan, run_sweep
+
+    sweep = _sweep_from_args(args)
+    if args.backend == "ray" and not ray_available():
+        make_backend("ray")  # the one-line error
+    if args.backend == "local" and args.address:
+        raise UserError("--address needs --backend ray")
+    if args.backend not in ("local", "ray"):
+        raise UserError(f"unknown backend {args.backend!r}; accepted: local, ray")
+    _check_variants(sweep.task, sweep.variants)
+    out = _out_folder(args, f"sweep_{Path(sweep.task).stem}")
+    plan(sweep, out)  # every value checked before a backend starts
+    backend = partial(make_backend, args.backend, args.workers, args.address)
+    try:
+        result = run_sweep(sweep, out, args.workers, backend, progress=not args.quiet)
+    except RunStopped as stop:
+        return _stopped(args, out, stop)
+    n = len(result.points)
+    print(
+        f"lrsel sweep: {n} point(s) x {sweep.reps} repetition(s): {result.finished} run now, "
+        f"{result.skipped} finished before; table in {out / 'sweep.csv'}",
+        file=sys.stderr,
+    )
+    print(out)
+    return _report_failures(args, result.failures, out)
+
+
+def cmd_sensitivity(args: argparse.Namespace) -> int:
+    from lrsel.sensitivity import sensitivity_report
+
+    out = Path(args.out) if args.out else Path(args.sweeps[0])
+    print(sensitivity_report([Path(d) for d in args.sweeps], out))
+    return 0
+
+
 def _add_run_options(p: argparse.ArgumentParser, default_out: str) -> None:
     """Options shared by the commands that learn: seed, parameters, workers, output."""
     p.add_argument(
@@ -380,6 +446,56 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_run_options(p, "runs/mismatch_TASK_TIMESTAMP")
     p.set_defaults(func=cmd_mismatch)
+
+    p = sub.add_parser(
+        "sweep",
+        help="learn over a grid (or random sample) of agent parameters x repetitions; "
+        "continuable, local or on Ray",
+    )
+    p.add_argument("task", help="task name (see 'lrsel list') or path to a task file (.toml)")
+    p.add_argument("--agent", required=True, help="agent name, or several separated by commas")
+    p.add_argument(
+        "--grid", action="append", default=[], metavar="KEY=V1,V2,...",
+        help="sweep a parameter over values (repeatable; the product is swept); vector "
+        "values in brackets: model_scaling=[1,0.1,1],[1,0.2,1]",
+    )  # fmt: skip
+    p.add_argument(
+        "--zip", action="append", default=[], metavar="KEY=V1,V2,...",
+        help="parameters varied together (repeatable; equal-length lists, one axis)",
+    )  # fmt: skip
+    p.add_argument(
+        "--random", action="append", default=[], metavar="KEY=LO:HI[:log]",
+        help="draw a numeric parameter uniformly (log-uniformly) from LO..HI (with --samples)",
+    )  # fmt: skip
+    p.add_argument("--samples", type=int, help="random points to draw (with --random)")
+    p.add_argument(
+        "--one-at-a-time", action="store_true",
+        help="vary each --grid/--zip axis alone around the defaults (the thesis' studies) "
+        "instead of sweeping the product",
+    )  # fmt: skip
+    p.add_argument("--reps", type=int, default=5, help="repetitions per point (default 5)")
+    p.add_argument("--trials", type=int, default=100, help="trials per repetition (default 100)")
+    p.add_argument("--variant", default="nominal", help="variant, or several separated by commas")
+    p.add_argument("--eval-every", type=int, help="greedy evaluation every N learning trials")
+    p.add_argument("--eval-trials", type=int, help="greedy trials per evaluation")
+    p.add_argument(
+        "--backend", default="local", help="local (processes, default) or ray (Ray tasks)"
+    )
+    p.add_argument("--address", help="Ray cluster address (default: start a local Ray instance)")
+    _add_run_options(p, "runs/sweep_TASK_TIMESTAMP")
+    p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser(
+        "sensitivity",
+        help="score against each swept parameter, and each agent's tuning effort, of sweeps",
+    )
+    p.add_argument(
+        "sweeps", nargs="+", metavar="SWEEP_DIR", help="folders written by 'lrsel sweep'"
+    )
+    p.add_argument(
+        "--out", help="folder for sensitivity.md, .json and the figures (default: the first sweep)"
+    )
+    p.set_defaults(func=cmd_sensitivity)
 
     from lrsel.reference.cli import add_parser as add_reference_parser
 
