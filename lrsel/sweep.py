@@ -244,7 +244,8 @@ def _numeric_range(agent: str, r: RandomRange, task) -> Param:
             f"--random {r.key}: agent {agent}'s {r.key} is a {p.kind}, not a number; use --grid"
         )
     for bound in (r.low, r.high):  # both ends within the declared limits
-        p.convert(r.key, int(bound) if p.kind == "int" and bound.is_integer() else bound, task)
+        whole = p.kind == "int" and float(bound).is_integer()
+        p.convert(r.key, int(bound) if whole else bound, task)
     return p
 
 
@@ -373,13 +374,23 @@ def plan(sweep: Sweep, out: Path) -> list[Point]:
                     continue
                 config = _run_config(sweep, agent, params, variant)
                 points[folder] = Point(agent, variant, dict(values), Run(config, folder))
-    checked = set()
-    for point in points.values():  # build each distinct agent once: combinations fail here
-        key = (point.agent, repr(sorted(point.run.config.params.items())))
-        if key not in checked:
-            agent_class(point.agent).build(spec, point.run.config.params, 0)
-            checked.add(key)
+    _build_each_value(sweep, spec, list(points.values()))
     return list(points.values())
+
+
+def _build_each_value(sweep: Sweep, spec, points: list[Point]) -> None:
+    """Build the agent of every point that brings a swept value not built before (the
+    first point of each agent, then one per new grid or zip value), so that a value the
+    agent's constructor rejects fails before anything runs. Random values were checked
+    against their limits; building each of hundreds of random points would take minutes."""
+    drawn = {r.key for r in sweep.random}
+    seen: set[tuple[str, str, str]] = set()
+    for point in points:
+        pairs = {(point.agent, k, value_text(v)) for k, v in point.values.items() if k not in drawn}
+        first = not any(a == point.agent for a, _, _ in seen)
+        if first or pairs - seen:
+            agent_class(point.agent).build(spec, point.run.config.params, 0)
+            seen |= pairs | {(point.agent, "", "")}
 
 
 # -- running ----------------------------------------------------------------------------
