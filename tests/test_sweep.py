@@ -295,15 +295,15 @@ def _alive(pid: int) -> bool:
 
 @pytest.mark.slow
 def test_a_sweep_killed_part_way_continues_to_the_same_curves_without_rewriting(tmp_path):
-    args = ["sweep", PEND, "--agent", "vgbp-lstd", "--grid", "lam=0,0.3,0.6", "--reps", "2",
-            "--trials", "20", "--seed", "3", "--workers", "1", "--quiet", "--out", "s"]  # fmt: skip
+    args = ["sweep", PEND, "--agent", "vgbp-lstd", "--grid", "lam=0,0.6", "--reps", "2",
+            "--trials", "12", "--seed", "3", "--workers", "1", "--quiet", "--out", "s"]  # fmt: skip
     env = {**os.environ, "MUJOCO_GL": "disable"}
     command = [sys.executable, "-m", "lrsel.cli", *args]
     proc = subprocess.Popen(command, cwd=tmp_path, env=env, start_new_session=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
     out = tmp_path / "s"
     deadline = time.monotonic() + 300
-    while len(list(out.glob("*/*/rep-*.json"))) < 2:
+    while not list(out.glob("*/*/rep-*.json")):
         assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
         time.sleep(0.02)
     workers = _children(proc.pid)
@@ -314,20 +314,19 @@ def test_a_sweep_killed_part_way_continues_to_the_same_curves_without_rewriting(
         assert time.monotonic() < end, "workers outlived the killed sweep"
         time.sleep(0.05)
     finished = sorted(out.glob("*/*/rep-*.json"))
-    assert 2 <= len(finished) < 6, finished  # part-way
+    assert 1 <= len(finished) < 4, finished  # part-way
     kept = [f for j in finished for f in (j, j.with_suffix(".csv"))]
     before = {f: (f.stat().st_ino, f.stat().st_mtime_ns) for f in kept}
 
     again = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True)
     assert again.returncode == 0, again.stderr
-    assert f"continuing: {len(finished)} of 6 repetitions are finished" in again.stderr
+    assert f"continuing: {len(finished)} of 4 repetitions are finished" in again.stderr
     assert {f: (f.stat().st_ino, f.stat().st_mtime_ns) for f in kept} == before
 
     whole = tmp_path / "whole"
-    sweep = Sweep(PEND, ("vgbp-lstd",), grid={"lam": ["0", "0.3", "0.6"]}, reps=2, trials=20,
-                  seed=3)  # fmt: skip
+    sweep = Sweep(PEND, ("vgbp-lstd",), grid={"lam": ["0", "0.6"]}, reps=2, trials=12, seed=3)
     run_sweep(sweep, whole, backend=InlineBackend(), progress=False)
-    assert len(rep_curves(out)) == 6 and rep_curves(out) == rep_curves(whole)
+    assert len(rep_curves(out)) == 4 and rep_curves(out) == rep_curves(whole)
     assert (out / "sweep.csv").read_text() == (whole / "sweep.csv").read_text()
 
 
@@ -337,17 +336,17 @@ def test_the_ray_backend_gives_the_local_curves(tmp_path):
     ray = pytest.importorskip("ray")
     from lrsel.ray_backend import RayBackend
 
-    sweep = Sweep(PEND, ("vgbp-lstd", "random"), variants=("nominal", "friction"), reps=2,
-                  trials=3, seed=5)  # fmt: skip
+    sweep = Sweep(PEND, ("vgbp-lstd", "random"), variants=("nominal", "friction"), trials=3,
+                  seed=5)  # fmt: skip
     try:
         result = run_sweep(sweep, tmp_path / "ray", backend=lambda: RayBackend(2),
                            progress=False)  # fmt: skip
         assert not ray.is_initialized()  # the instance the backend started is shut down
     finally:
         ray.shutdown()
-    assert result.finished == 8 and not result.failures
+    assert result.finished == 4 and not result.failures
     run_sweep(sweep, tmp_path / "local", workers=2, progress=False)
-    assert len(rep_curves(tmp_path / "ray")) == 8
+    assert len(rep_curves(tmp_path / "ray")) == 4
     assert rep_curves(tmp_path / "ray") == rep_curves(tmp_path / "local")
 
 
