@@ -370,3 +370,92 @@ def test_a_missing_ray_is_one_line(tmp_path, capsys, monkeypatch):
         "pip install 'lrsel[ray]'"
     ]
     assert not out.exists()
+
+
+# -- sensitivity ----------------------------------------------------------------------------
+def _synthetic_sweep(out: Path, sweep: Sweep, scores: dict[tuple, float]) -> None:
+    """A sweep folder as ``lrsel sweep`` writes it, with the given normalised scores (CI
+    ±0.05) instead of learning."""
+    from lrsel.records import write_csv, write_json
+    from lrsel.sweep import _axes_record, sweep_columns, sweep_record, value_text
+
+    points = plan(sweep, out)
+    out.mkdir()
+    write_json(
+        out / "sweep.json", sweep_record(sweep, points, out, _axes_record(sweep, load_spec(PEND)))
+    )
+    rows = []
+    for p in points:
+        key = tuple(tuple(v) if isinstance(v, list) else v for v in p.values.values())
+        s = scores[key]
+        row = dict.fromkeys(sweep_columns(sweep.keys), "")
+        row |= {"agent": p.agent, "variant": p.variant, "reps": 3, "failed_reps": 0,
+                "trials": 10, "final_return": -1000 * (1 - s), "final_normalised_score": s,
+                "final_normalised_ci95_low": s - 0.05, "final_normalised_ci95_high": s + 0.05,
+                "folder": str(p.folder.relative_to(out))}  # fmt: skip
+        row |= {k: value_text(p.values[k]) for k in sweep.keys}
+        rows.append([row[c] for c in sweep_columns(sweep.keys)])
+    write_csv(out / "sweep.csv", sweep_columns(sweep.keys), rows)
+
+
+def test_tuning_effort_of_a_factorial_sweep(tmp_path):
+    from lrsel.sensitivity import load_studies, sensitivity_report, tuning_effort
+
+    qs, lams = (0.01, 0.1, 1.0, 10.0), (0.0, 0.5)
+    table = {0.0: (0.2, 0.8, 0.9, 0.5), 0.5: (0.1, 0.7, 0.85, 0.3)}
+    scores = {(q, lam): table[lam][i] for i, q in enumerate(qs) for lam in lams}
+    sweep = Sweep(PEND, ("vgbp-lstd",), grid={"q": [str(q) for q in qs], "lam": ["0", "0.5"]})
+    out = tmp_path / "s"
+    _synthetic_sweep(out, sweep, scores)
+    (study,) = load_studies(out)
+    e = tuning_effort(study)
+    assert e["best"] == {"values": {"q": "1", "lam": "0"}, "score": 0.9}
+    assert e["share_within_90pct"] == 2 / 8  # 0.9 and 0.85 are >= 0.81
+    q, lam = e["one_at_a_time"]["q"], e["one_at_a_time"]["lam"]
+    assert math.isclose(q["loss_step"], 0.9 - 0.5) and math.isclose(q["loss_range"], 0.9 - 0.2)
+    assert math.isclose(lam["loss_step"], 0.05) and math.isclose(lam["loss_range"], 0.05)
+    line = next(ln for ln in study.lines if ln.key == "q")
+    assert line.log and line.x == list(qs) and line.score == list(table[0.0])
+    assert line.low == [s - 0.05 for s in table[0.0]]
+    assert not next(ln for ln in study.lines if ln.key == "lam").log  # 0 and 0.5: linear
+    md = sensitivity_report([out], tmp_path / "r")
+    assert md.read_text().count("| vgbp-lstd | factorial | 8 × 3 × 10 | 0.9 (q=1, lam=0) | 25 % |")
+    assert (tmp_path / "r" / "sensitivity.png").stat().st_size > 10_000
+    saved = json.loads((tmp_path / "r" / "sensitivity.json").read_text())["studies"][0]
+    assert saved["share_within_90pct"] == 0.25
+
+
+def test_one_at_a_time_losses_are_around_the_base_point_and_vectors_use_their_varying_entry(
+    tmp_path,
+):
+    from lrsel.sensitivity import load_studies, tuning_effort
+
+    sweep = Sweep(
+        PEND, ("vgbp-lstd",), design="one-at-a-time",
+        grid={"model_k": ["10", "30", "50"], "model_scaling": ["[1,0.05,1]", "[1,0.5,1]"]},
+    )  # fmt: skip
+    base_w = [1.0, 0.1, 1.0]  # the task file's W
+    scores = {
+        (30, tuple(base_w)): 0.6,  # the base point, not the best
+        (10, tuple(base_w)): 0.3,
+        (50, tuple(base_w)): 0.7,
+        (30, (1.0, 0.05, 1.0)): 0.5,
+        (30, (1.0, 0.5, 1.0)): 0.1,
+    }
+    out = tmp_path / "s"
+    _synthetic_sweep(out, sweep, scores)
+    (study,) = load_studies(out)
+    e = tuning_effort(study)
+    assert e["anchor"]["values"] == {"model_k": "30", "model_scaling": "1,0.1,1"}
+    assert e["best"]["score"] == 0.7 and e["share_within_90pct"] == 1 / 5  # >= 0.63: only 0.7
+    k, w = e["one_at_a_time"]["model_k"], e["one_at_a_time"]["model_scaling"]
+    assert math.isclose(k["loss_step"], 0.6 - 0.3) and math.isclose(k["loss_range"], 0.3)
+    assert math.isclose(w["loss_step"], 0.6 - 0.1) and math.isclose(w["loss_range"], 0.5)
+    line = next(ln for ln in study.lines if ln.key == "model_scaling")
+    assert line.label == "model_scaling[1]" and line.x == [0.05, 0.1, 0.5]
+
+
+def test_sensitivity_of_a_folder_that_is_no_sweep_is_one_line(tmp_path, capsys):
+    code = main(["sensitivity", str(tmp_path)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "is not a sweep folder" in err[0]
