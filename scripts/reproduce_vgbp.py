@@ -1,11 +1,12 @@
 """Reproduce the VGBP results of thesis chapters 6 and 7 and write docs/results/vgbp.md.
 
-Runs (resumable: a study whose summary.json exists is not run again, an interrupted one
-continues with its finished repetitions):
-  pendulum: VGBP-LSTD, VGBP-LLR, VGBP-TD (200 trials, Figure 6-2);
-            the A0 = qI study, q in 1e-3 .. 10 (Figure 7-2);
-            the lambda study, lambda in {0, 0.3, 0.6, 0.85} (Figures 7-3, 7-4);
-  arm:      VGBP-LSTD, first-order and next-state action forms (>= 100 blocks, Figure 6-6).
+Four sweeps (``lrsel.sweep``, the Python form of ``lrsel sweep``; resumable: finished
+repetitions are kept, an interrupted sweep continues where it stopped):
+  pendulum_critics: VGBP-LSTD, VGBP-LLR, VGBP-TD (200 trials, Figure 6-2);
+  pendulum_A0:      A0 = qI, q in 1e-3 .. 10 (Figure 7-2; q = 0.5 is VGBP-LSTD above);
+  pendulum_lambda:  lambda in {0, 0.6, 0.85} (Figures 7-3, 7-4; 0.3 is VGBP-LSTD above);
+  arm:              VGBP-LSTD, first-order and next-state action forms (>= 100 blocks,
+                    Figure 6-6).
 
     python scripts/reproduce_vgbp.py [--reps 20] [--workers N] [--out runs/reproduce_vgbp]
 """
@@ -14,68 +15,44 @@ from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from lrsel.agents import agent_class
 from lrsel.analysis import read_repetitions
-from lrsel.experiment import RunConfig, run_experiment
 from lrsel.plotting import plot_runs
-from lrsel.spec import load_spec
+from lrsel.sweep import Sweep, run_sweep
 
 PEND, ARM = "pendulum-swingup", "arm-regulator"
+Q_VALUES = ("0.001", "0.01", "0.1", "1", "10")
+LAMBDAS = ("0", "0.6", "0.85")
 
 
-@dataclass(frozen=True)
-class Study:
-    name: str
-    task: str
-    agent: str
-    trials: int
-    reps: int
-    overrides: dict[str, str] = field(default_factory=dict)
-
-
-def studies(pend_trials: int, arm_trials: int, reps: int, sweep_reps: int, arm_reps: int):
-    out = [
-        Study("pendulum_vgbp-lstd", PEND, "vgbp-lstd", pend_trials, reps),
-        Study("pendulum_vgbp-llr", PEND, "vgbp-llr", pend_trials, reps),
-        Study("pendulum_vgbp-td", PEND, "vgbp-td", pend_trials, reps),
-    ]
-    out += [
-        Study(f"pendulum_q{q}", PEND, "vgbp-lstd", pend_trials, sweep_reps, {"q": q})
-        for q in ("0.001", "0.01", "0.1", "1", "10")
-    ]
-    out += [
-        Study(f"pendulum_lam{lam}", PEND, "vgbp-lstd", pend_trials, sweep_reps, {"lam": lam})
-        for lam in ("0", "0.6", "0.85")
-    ]
-    next_state = {"action_form": "next_state"}
-    out += [
-        Study("arm_vgbp-lstd", ARM, "vgbp-lstd", arm_trials, arm_reps),
-        Study("arm_vgbp-lstd_next-state", ARM, "vgbp-lstd", arm_trials, arm_reps, next_state),
-    ]
-    return out
-
-
-def run_study(study: Study, root: Path, workers: int | None, seed: int) -> dict:
-    out = root / study.name
-    summary = out / "summary.json"
-    reps = study.reps
-    if summary.is_file():
-        data = json.loads(summary.read_text())
-        if data["reps"] == reps and data["trials"] == study.trials:
-            return data
-    if not (out / "run.json").is_file():  # written before runs could be continued
-        for old in out.glob("rep-*"):
-            old.unlink()
-    spec = load_spec(study.task)
-    params = agent_class(study.agent).resolve_params(spec, study.overrides)
-    config = RunConfig(study.task, study.agent, params, "nominal", study.trials, reps, seed)
-    print(f"== {study.name}: {reps} x {study.trials} trials", flush=True)
-    return run_experiment(config, out, workers=workers, progress=True)
+def sweeps(pend_trials: int, arm_trials: int, reps: int, sweep_reps: int, arm_reps: int, seed: int):
+    """The four sweeps and, per sweep, its studies: name → point folder (relative)."""
+    critics = ("vgbp-lstd", "vgbp-llr", "vgbp-td")
+    return {
+        "pendulum_critics": (
+            Sweep(PEND, critics, reps=reps, trials=pend_trials, seed=seed),
+            {f"pendulum_{a}": f"{a}/default" for a in critics},
+        ),
+        "pendulum_A0": (
+            Sweep(PEND, ("vgbp-lstd",), grid={"q": Q_VALUES}, reps=sweep_reps,
+                  trials=pend_trials, seed=seed),
+            {f"pendulum_q{q}": f"vgbp-lstd/q={q}" for q in Q_VALUES},
+        ),
+        "pendulum_lambda": (
+            Sweep(PEND, ("vgbp-lstd",), grid={"lam": LAMBDAS}, reps=sweep_reps,
+                  trials=pend_trials, seed=seed),
+            {f"pendulum_lam{lam}": f"vgbp-lstd/lam={lam}" for lam in LAMBDAS},
+        ),
+        "arm": (
+            Sweep(ARM, ("vgbp-lstd",), grid={"action_form": ("first_order", "next_state")},
+                  reps=arm_reps, trials=arm_trials, seed=seed),
+            {"arm_vgbp-lstd": "vgbp-lstd/action_form=first_order",
+             "arm_vgbp-lstd_next-state": "vgbp-lstd/action_form=next_state"},
+        ),
+    }  # fmt: skip
 
 
 def metrics(run_dir: Path) -> dict:
@@ -259,16 +236,27 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=None)
     parser.add_argument("--seed", type=int, default=2024)
     parser.add_argument("--out", type=Path, default=Path("runs/reproduce_vgbp"))
-    parser.add_argument("--only", nargs="*", help="run only these studies (names)")
+    parser.add_argument(
+        "--only", nargs="*", help="run only these sweeps (pendulum_critics, pendulum_A0, "
+        "pendulum_lambda, arm)",
+    )  # fmt: skip
     args = parser.parse_args()
-    results = {}
-    all_studies = studies(
-        args.pendulum_trials, 4 * args.arm_blocks, args.reps, args.sweep_reps, args.arm_reps
+    folders: dict[str, Path] = {}
+    plan = sweeps(
+        args.pendulum_trials,
+        4 * args.arm_blocks,
+        args.reps,
+        args.sweep_reps,
+        args.arm_reps,
+        args.seed,
     )
-    for study in all_studies:
-        if args.only and study.name not in args.only:
+    for name, (sweep, studies) in plan.items():
+        if args.only and name not in args.only:
             continue
-        results[study.name] = run_study(study, args.out, args.workers, args.seed)
+        root = args.out / name
+        print(f"== {name}: {len(studies)} studies", flush=True)
+        run_sweep(sweep, root, workers=args.workers, progress=True)
+        folders |= {study: root / folder for study, folder in studies.items()}
     figures = Path("docs/results/figures")
     figures.mkdir(parents=True, exist_ok=True)
     groups = {
@@ -289,11 +277,11 @@ def main() -> None:
         ),
     }  # fmt: skip
     for fig, (names, labels) in groups.items():
-        dirs = [args.out / n for n in names if (args.out / n / "summary.json").is_file()]
+        dirs = [folders[n] for n in names if n in folders]
         if len(dirs) == len(names):
             plot_runs(dirs, figures / fig, labels)
             print(f"wrote {figures / fig}")
-    measured = {n: metrics(args.out / n) for n in results}
+    measured = {n: metrics(folder) for n, folder in folders.items()}
     (args.out / "results.json").write_text(json.dumps(measured, indent=2))
     report = Path("docs/results/vgbp.md")
     write_report(measured, report)
