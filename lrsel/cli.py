@@ -279,7 +279,7 @@ def _sweep_from_args(args: argparse.Namespace):
     _at_least(0, seed=args.seed, samples=args.samples)
     _at_least(0, eval_every=args.eval_every, eval_trials=args.eval_trials)
     agents = tuple(a.strip() for a in args.agent.split(",") if a.strip())
-    variants = tuple(v.strip() for v in args.variant.split(",") if v.strip())
+    variants = tuple(dict.fromkeys(v.strip() for v in args.variant if v.strip()))
     grid = dict(parse_grid(g) for g in args.grid)
     zipped = dict(parse_grid(z, "--zip") for z in args.zip)
     for option, pairs in (("--grid", args.grid), ("--zip", args.zip)):
@@ -475,7 +475,10 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument("--reps", type=int, default=5, help="repetitions per point (default 5)")
     p.add_argument("--trials", type=int, default=100, help="trials per repetition (default 100)")
-    p.add_argument("--variant", default="nominal", help="variant, or several separated by commas")
+    p.add_argument(
+        "--variant", action="append", default=[],
+        help="model/environment variant (default nominal); repeat to sweep several",
+    )  # fmt: skip
     p.add_argument("--eval-every", type=int, help="greedy evaluation every N learning trials")
     p.add_argument("--eval-trials", type=int, help="greedy trials per evaluation")
     p.add_argument(

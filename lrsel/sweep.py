@@ -468,7 +468,8 @@ def run_sweep(
 
     out = Path(out)
     points = plan(sweep, out)
-    jobs = [Job(p.run, rep) for p in points for rep in range(sweep.reps)]
+    # repetition-major: a sweep stopped part-way has every point at about as many reps
+    jobs = [Job(p.run, rep) for rep in range(sweep.reps) for p in points]
     _check_same_sweep(sweep, out)
     JobRunner.check(jobs)
     check_writable(out)

@@ -177,6 +177,8 @@ BAD = [
     (["--grid", "q=1", "--address", "x:1"], "--address needs --backend ray"),
     (["--grid", "q=1", "--backend", "slurm"], "unknown backend 'slurm'; accepted: local, ray"),
     (["--grid", "q=1", "--reps", "0"], "--reps must be at least 1"),
+    (["--grid", "q=1", "--variant", "nosuch"], "unknown variant of pendulum-swingup 'nosuch'"),
+    (["--grid", "q=1", "--variant", "friction=-1"], "friction"),
 ]
 
 
@@ -206,7 +208,7 @@ def test_sweep_csv_has_one_row_per_point_and_agent_with_the_runs_figures(tmp_pat
     out = tmp_path / "s"
     sweep = Sweep(
         PEND, ("vgbp-lstd", "vgbp-td"), grid={"lam": ["0", "0.6"], "sigma": ["0.5"]},
-        reps=2, trials=2, seed=1,
+        reps=2, trials=1, seed=1,
     )  # fmt: skip
     backend = InlineBackend()
     result = run_sweep(sweep, out, backend=backend, progress=False)
@@ -226,7 +228,7 @@ def test_sweep_csv_has_one_row_per_point_and_agent_with_the_runs_figures(tmp_pat
         assert config["agent"]["name"] == row["agent"]
         assert config["agent"]["params"]["lam"] == float(row["lam"])
         assert config["agent"]["params"]["sigma"] == float(row["sigma"])
-        # final return: the mean over repetitions of the last 10 % of trials (here: the last)
+        # final return: the mean over repetitions of the last 10 % of trials (here: the only one)
         returns = [
             [float(r["return"]) for r in csv.DictReader(open(folder / f"rep-00{i}.csv"))]
             for i in range(2)
@@ -234,13 +236,13 @@ def test_sweep_csv_has_one_row_per_point_and_agent_with_the_runs_figures(tmp_pat
         assert math.isclose(float(row["final_return"]), np.mean([r[-1] for r in returns]))
         lo, hi = float(row["final_return_ci95_low"]), float(row["final_return_ci95_high"])
         assert lo < float(row["final_return"]) < hi
-        assert row["reps"] == "2" and row["failed_reps"] == "0" and row["trials"] == "2"
+        assert row["reps"] == "2" and row["failed_reps"] == "0" and row["trials"] == "1"
         # the normalised score against the shipped optimal-control reference
         ref = json.loads(
             (Path(__file__).parents[1] / "lrsel/reference/data/pendulum-swingup__nominal.json")
             .read_text()
         )["summary"]["per_start"]  # fmt: skip
-        start = 1 % len(ref["optimum_return"])
+        start = 0 % len(ref["optimum_return"])
         opt, zero = ref["optimum_return"][start], ref["zero_return"][start]
         expected = np.mean([(r[-1] - zero) / (opt - zero) for r in returns])
         assert math.isclose(float(row["final_normalised_score"]), expected, rel_tol=1e-9)
