@@ -199,6 +199,10 @@ def _line(study: Study, axis: dict, anchor: int) -> Line | None:
     )
 
 
+def _value(line: Line, i: int) -> str:
+    return line.ticks[i] if line.ticks is not None else f"{line.x[i]:g}"
+
+
 def anchor_of(study: Study) -> int:
     """The best point (factorial design) or the base point (one-at-a-time: the first)."""
     return 0 if study.design == "one-at-a-time" else study.best
@@ -227,7 +231,13 @@ def tuning_effort(study: Study) -> dict[str, Any]:
         "within_90pct_threshold": threshold,
         "share_within_90pct": share,
         "one_at_a_time": {
-            ln.key: {"loss_step": ln.loss_step, "loss_range": ln.loss_range} for ln in study.lines
+            ln.key: {
+                "loss_step": ln.loss_step,
+                "loss_range": ln.loss_range,
+                "worst_value": _value(ln, int(np.nanargmin(ln.score))),
+                "best_value": _value(ln, int(np.nanargmax(ln.score))),
+            }
+            for ln in study.lines
         },
     }
 

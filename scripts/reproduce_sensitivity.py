@@ -68,6 +68,41 @@ def agent_sweep(agent: str, reps: int, trials: int, seed: int) -> Sweep:
     )
 
 
+def findings(efforts: list[dict]) -> list[str]:
+    """Rule-based sentences from the numbers: per study, the parameters ranked by the score
+    lost over their range, and the thesis' section 8-1 claims checked against the ranking."""
+    out = []
+    for e in efforts:
+        oat = e["one_at_a_time"]
+        ranked = sorted(oat, key=lambda k: -oat[k]["loss_range"])
+        parts = [
+            f"{SYMBOLS.get(k, k)} {oat[k]['loss_range']:.2f} (worst at {oat[k]['worst_value']}, "
+            f"best at {oat[k]['best_value']})"
+            for k in ranked
+        ]
+        out.append(
+            f"- {e['study']}: {100 * e['share_within_90pct']:.0f} % of the {e['points']} points "
+            f"are within 90 % of the best score {e['best']['score']:.2f}; score lost over each "
+            f"parameter's range, largest first: {'; '.join(parts)}."
+        )
+        if e["agent"].startswith("vgbp") and {"q", "model_k", "model_scaling"} <= set(oat):
+            top = set(ranked[:3])
+            claim = {"q", "model_k", "model_scaling"}
+            verdict = (
+                "reproduced"
+                if top == claim
+                else f"partly ({', '.join(SYMBOLS.get(k, k) for k in sorted(claim & top))} "
+                "among the three largest)"
+                if claim & top
+                else "differs"
+            )
+            out.append(
+                "  Thesis 8-1: 'the learning behavior of VGBP is influenced mostly by the "
+                f"initial matrix A₀ and the LLR parameters W and K': {verdict}."
+            )
+    return out
+
+
 def document(md: Path, done: dict[str, Sweep], missing: list[str], skipped: dict) -> str:
     efforts = json.loads(md.with_suffix(".json").read_text())["studies"]
     lines = [
@@ -98,6 +133,7 @@ def document(md: Path, done: dict[str, Sweep], missing: list[str], skipped: dict
         ]
     for agent, reason in skipped.items():
         lines += [f"Skipped {agent}: {reason}", ""]
+    lines += ["## Findings", ""] + findings(efforts) + [""]
     lines += ["![sensitivity](figures/sensitivity.png)", ""]
     body = md.read_text().split("\n", 1)[1]  # without its title
     return "\n".join(lines) + body

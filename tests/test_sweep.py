@@ -416,6 +416,7 @@ def test_tuning_effort_of_a_factorial_sweep(tmp_path):
     q, lam = e["one_at_a_time"]["q"], e["one_at_a_time"]["lam"]
     assert math.isclose(q["loss_step"], 0.9 - 0.5) and math.isclose(q["loss_range"], 0.9 - 0.2)
     assert math.isclose(lam["loss_step"], 0.05) and math.isclose(lam["loss_range"], 0.05)
+    assert (q["worst_value"], q["best_value"], lam["worst_value"]) == ("0.01", "1", "0.5")
     line = next(ln for ln in study.lines if ln.key == "q")
     assert line.log and line.x == list(qs) and line.score == list(table[0.0])
     assert line.low == [s - 0.05 for s in table[0.0]]
