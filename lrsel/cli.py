@@ -224,9 +224,30 @@ def cmd_run(args: argparse.Namespace) -> int:
     return _report_failures(args, outcome.failures, out / "summary.json")
 
 
+def _expand_sweeps(runs: list[str]) -> tuple[list[str], list[str] | None]:
+    """Run folders with a sweep folder replaced by its points (labelled by their values)."""
+    from lrsel.sweep import sweep_folders
+
+    folders, labels, any_sweep = [], [], False
+    for d in runs:
+        points = sweep_folders(Path(d))
+        any_sweep |= points is not None
+        for folder, label in points or [(Path(d), Path(d).name)]:
+            folders.append(str(folder))
+            labels.append(label)
+    return folders, labels if any_sweep else None
+
+
 def cmd_plot(args: argparse.Namespace) -> int:
     from lrsel.plotting import plot_runs
 
+    if args.labels and len(args.labels) != len(args.runs):
+        raise UserError(f"--labels needs {len(args.runs)} names, got {len(args.labels)}")
+    args.runs, sweep_labels = _expand_sweeps(args.runs)
+    if sweep_labels is not None and not args.labels:
+        args.labels = sweep_labels
+    elif sweep_labels is not None:
+        raise UserError("--labels cannot name the points of a sweep folder; leave it out")
     for d in args.runs:
         if not Path(d).is_dir() or not any(Path(d).glob("rep-*.csv")):
             raise UserError(f"{d} is not a run folder (no rep-*.csv files)")
@@ -404,7 +425,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "plot", help="learning curves of one or more runs with 95%% confidence bands"
     )
-    p.add_argument("runs", nargs="+", help="run folders written by 'lrsel run'")
+    p.add_argument(
+        "runs", nargs="+",
+        help="run folders written by 'lrsel run' (a sweep folder stands for all its points)",
+    )  # fmt: skip
     p.add_argument("--out", required=True, help="figure file (.png, .pdf, .svg)")
     p.add_argument("--labels", nargs="+", help="legend entries, one per run")
     p.add_argument("--title", default="", help="figure title")

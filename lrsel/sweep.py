@@ -589,3 +589,24 @@ def read_sweep_csv(path: Path) -> list[dict[str, str]]:
     """The rows of a ``sweep.csv``."""
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
+
+
+def sweep_folders(folder: Path) -> list[tuple[Path, str]] | None:
+    """The point folders of a sweep folder with a label each (``agent[@variant] k=v ...``),
+    in the order of its ``sweep.json``; ``None`` if ``folder`` is not a sweep folder. For
+    tools that take run folders (``lrsel plot``)."""
+    import json
+
+    path = Path(folder) / SWEEP_RECORD
+    if not path.is_file():
+        return None
+    try:
+        points = json.loads(path.read_text())["points"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise UserError(f"{path} is damaged ({exc})") from None
+    out = []
+    for p in points:
+        name = p["agent"] if p["variant"] == "nominal" else f"{p['agent']}@{p['variant']}"
+        label = " ".join([name, *(f"{k}={v}" for k, v in p["values"].items())])
+        out.append((Path(folder) / p["folder"], label))
+    return out

@@ -268,6 +268,21 @@ def test_running_the_same_sweep_again_runs_nothing_and_a_larger_grid_reuses_poin
     assert {p: (p.stat().st_ino, p.stat().st_mtime_ns) for p in files} == files
 
 
+def test_plot_takes_a_sweep_folder_as_its_points(tmp_path, capsys):
+    out = tmp_path / "s"
+    sweep = Sweep(PEND, ("random",), trials=2, variants=("nominal", "friction"))
+    run_sweep(sweep, out, backend=InlineBackend(), progress=False)
+    fig = tmp_path / "fig.png"
+    assert main(["plot", str(out), "--out", str(fig)]) == 0
+    assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    from lrsel.cli import _expand_sweeps
+
+    assert _expand_sweeps([str(out)]) == (
+        [str(out / "random" / "default"), str(out / "random@friction" / "default")],
+        ["random", "random@friction"],
+    )
+
+
 def test_a_folder_of_another_sweep_is_refused(tmp_path, capsys):
     out = tmp_path / "s"
     run_sweep(Sweep(PEND, ("random",), trials=2), out, backend=InlineBackend(), progress=False)
