@@ -77,6 +77,7 @@ normalised score's 95 % CI is over the repetitions' final scores (Student t); th
 columns are empty unless the run evaluated greedily (``--eval-every``)."""
 
 SWEEP_RECORD = "sweep.json"
+_NAME_MAX = 200
 _LOG_SPAN = 100.0  # a positive numeric grid spanning this factor or more is drawn on log axes
 
 
@@ -327,9 +328,14 @@ def value_text(value: Any) -> str:
 
 
 def point_folder(out: Path, agent: str, variant: str, values: Mapping[str, Any]) -> Path:
-    """``out/AGENT[@VARIANT]/KEY=VALUE_...`` (``default`` when nothing is swept)."""
+    """``out/AGENT[@VARIANT]/KEY=VALUE_...`` (``default`` when nothing is swept; a name
+    longer than 200 characters is cut and ends in a digest of the whole)."""
     name = "_".join(f"{k}={value_text(v)}" for k, v in values.items()) or "default"
     name = re.sub(r"[^A-Za-z0-9_.,=+-]", "-", name)
+    if len(name) > _NAME_MAX:  # file systems allow 255 bytes: keep a prefix and a digest
+        from lrsel.runs import digest
+
+        name = f"{name[: _NAME_MAX - 17]}~{digest(name)}"
     group = agent if variant == "nominal" else f"{agent}@{variant}"
     return Path(out) / group / name
 

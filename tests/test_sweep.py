@@ -102,6 +102,14 @@ def test_factorial_design_is_the_product_with_typed_values(tmp_path):
     assert not (tmp_path / "s").exists()  # planning creates nothing
 
 
+def test_long_folder_names_are_cut_with_a_digest(tmp_path):
+    from lrsel.sweep import point_folder
+
+    a = point_folder(tmp_path, "vgbp-lstd", "nominal", {"rbf_low": [-1.25] * 60})
+    b = point_folder(tmp_path, "vgbp-lstd", "nominal", {"rbf_low": [-1.25] * 59 + [-1.5]})
+    assert len(a.name) == 200 and len(b.name) == 200 and a != b
+
+
 def test_one_at_a_time_varies_each_axis_alone_around_the_defaults(tmp_path):
     spec = load_spec(PEND)
     base = agent_class("vgbp-lstd").resolve_params(spec)
