@@ -543,17 +543,9 @@ def _final_normalised(point: Point, summary: dict) -> tuple[Any, Any]:
 
 def _greedy(summary: dict) -> tuple[Any, Any]:
     """The final greedy return and its normalised score, when the run evaluated greedily
-    (the summary keys of ``lrsel run --eval-every``)."""
-    ret = next((summary[k] for k in ("final_greedy_return", "greedy_return") if k in summary), "")
-    score = next(
-        (
-            summary[k]
-            for k in ("final_greedy_normalised_score", "greedy_normalised_score")
-            if k in summary
-        ),
-        "",
-    )
-    return ret, score
+    (the summary's ``greedy_return`` and ``greedy_normalised_score``; empty otherwise)."""
+    ret, score = summary.get("greedy_return"), summary.get("greedy_normalised_score")
+    return ("" if ret is None else ret), ("" if score is None else score)
 
 
 def sweep_rows(
