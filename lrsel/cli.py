@@ -277,11 +277,15 @@ def _run_folders(paths: list[str]) -> list[Path]:
 
 def cmd_plot(args: argparse.Namespace) -> int:
     from lrsel.plotting import plot_runs
+    from lrsel.results import compare_rows
 
     runs = _run_folders(args.runs)
     if args.labels and len(args.labels) != len(runs):
         raise UserError(f"--labels needs {len(runs)} names (one per run), got {len(args.labels)}")
-    print(plot_runs(runs, Path(args.out), args.labels, args.title, args.normalised))
+    # by default the legend names each run as lrsel compare does (agent, variant, parameters
+    # that differ), so the points of a sweep are told apart
+    labels = args.labels or [row["label"] for row in compare_rows(runs)]
+    print(plot_runs(runs, Path(args.out), labels, args.title, args.normalised))
     return 0
 
 

@@ -57,6 +57,7 @@ from lrsel.experiment import (
 from lrsel.records import (
     atomic_write_bytes,
     check_writable,
+    json_text,
     package_versions,
     strict,
     write_csv,
@@ -92,8 +93,8 @@ def model_sha256(task: str, variant: str) -> str:
 
 
 def _plain(data: Any) -> Any:
-    """``data`` as it reads back from JSON (tuples become lists, ...)."""
-    return json.loads(json.dumps(data, default=str))
+    """``data`` as it reads back from lrsel's strict JSON (tuples become lists, inf null, ...)."""
+    return json.loads(json_text(data))
 
 
 @dataclass(frozen=True, eq=False)

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from lrsel.agents import AGENTS
+
 
 def lrsel(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     return subprocess.run(
@@ -113,7 +115,7 @@ def test_rerunning_a_finished_run_rewrites_no_repetition(tmp_path):
         ),
         (
             ("run", "pendulum-swingup", "--agent", "nosuchagent"),
-            "unknown agent 'nosuchagent'; accepted: random, vgbp-llr, vgbp-lstd, vgbp-td, zero",
+            "unknown agent 'nosuchagent'; accepted: " + ", ".join(sorted(AGENTS)),
         ),
         (("run", "pendulum-swingup", "--agent", "zero", "--variant", "bogus"), "nominal, setup"),
         (("run", "pendulum-swingup", "--agent", "zero", "--set", "sigma=1"), "valid keys"),
