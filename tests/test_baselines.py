@@ -157,3 +157,20 @@ def test_sarsa_learns_the_swing_up():
     R = learning_curve("sarsa", 100)
     assert R[-10:].mean() > 0.5 * ZERO_ACTION_RETURN
     assert R[-10:].mean() > R[:10].mean() + 1500
+
+
+def test_mlac_recording_shows_critic_actor_and_model_samples(tmp_path):
+    pytest.importorskip("rerun")
+    from lrsel.inspect.recording import RerunRecorder, Sink
+    from test_inspect import read_rrd, rows_of
+
+    spec = load_spec("pendulum-swingup")
+    params = agent_class("mlac").resolve_params(spec)
+    path = tmp_path / "mlac.rrd"
+    cfg = RunConfig("pendulum-swingup", "mlac", params, trials=2)
+    run_repetition(cfg, 0, observer=RerunRecorder(Sink("file", str(path))))
+    data = read_rrd(path)
+    assert "/maps/value/image" in data and "/maps/policy/u/image" in data
+    for name in ("critic", "actor", "process\\ model"):
+        points = rows_of(data[f"/maps/value/samples/{name}"], "Points2D:positions")
+        assert len(points[-1]) > 0  # the samples after the last trial
