@@ -161,8 +161,9 @@ def test_sarsa_learns_the_swing_up():
 
 def test_mlac_recording_shows_critic_actor_and_model_samples(tmp_path):
     pytest.importorskip("rerun")
-    from lrsel.inspect.recording import RerunRecorder, Sink
     from test_inspect import read_rrd, rows_of
+
+    from lrsel.inspect.recording import RerunRecorder, Sink
 
     spec = load_spec("pendulum-swingup")
     params = agent_class("mlac").resolve_params(spec)
