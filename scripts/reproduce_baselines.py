@@ -211,6 +211,22 @@ def modal_share(x: dict) -> float:
     return float(counts.max() / len(sw))
 
 
+def within(n: float, x: dict) -> str:
+    """THESIS-AC §10: a "≈ n trials" claim is matched if either M1 lies within ±50 % of n;
+    says which one matched."""
+    ok = {k: 0.5 * n <= x[k] <= 1.5 * n for k in ("trials_to_90pct", "band_trial")}
+    if ok["trials_to_90pct"]:
+        return "reproduced"
+    return "reproduced by the 95 % band M1 only" if ok["band_trial"] else "differs"
+
+
+def ordering(holds: bool, p: float) -> str:
+    """Verdict of an ordering claim: it must hold with Welch p < 0.05 (THESIS-AC §10)."""
+    if not holds:
+        return "differs"
+    return "reproduced" if p < 0.05 else "same direction, not significant"
+
+
 def claims(m: dict[str, dict]) -> list[tuple[str, str, str, str]]:
     rows = []
     ml, llr, lstd, sa = (m.get(k) for k in ("mlac", "vgbp-llr", "vgbp-lstd", "sarsa"))
@@ -222,8 +238,7 @@ def claims(m: dict[str, dict]) -> list[tuple[str, str, str, str]]:
             f"{t_min(ml['band_trial'])}; CI half-width over the last 20 trials "
             f"{ml['ci_half_last20']:.0f} (VGBP-LLR {llr['ci_half_last20']:.0f}, Sarsa "
             f"{sa['ci_half_last20']:.0f}); final success {100 * ml['final_success_rate']:.0f} %",
-            "reproduced" if 90 <= min(ml["trials_to_90pct"], ml["band_trial"]) <= 270
-            and narrow == "mlac" else "differs",
+            within(180, ml) if narrow == "mlac" else "differs",
             "either M1 within ±50 % of 180 trials and MLAC's CI the narrowest",
         ))  # fmt: skip
     if ml and llr and lstd and sa:
@@ -234,9 +249,8 @@ def claims(m: dict[str, dict]) -> list[tuple[str, str, str, str]]:
             "C6.2 MLAC's final policy is the best of MLAC, VGBP-LLR, VGBP-LSTD and Sarsa",
             f"final return MLAC {ci(ml)}; VGBP-LLR {ci(llr)}; VGBP-LSTD {ci(lstd)}; Sarsa {ci(sa)} "
             f"(MLAC vs best other, {best}: Welch p = {p:.2g})",
-            "reproduced" if ml["final_return"] >= max(x["final_return"] for x in others.values())
-            else "differs",
-            "M2(mlac) ≥ every other M2",
+            ordering(ml["final_return"] >= others[best]["final_return"], p),
+            "M2(mlac) ≥ every other M2, Welch p < 0.05 against the best other",
         ))  # fmt: skip
     if llr:
         rows.append((
@@ -244,8 +258,7 @@ def claims(m: dict[str, dict]) -> list[tuple[str, str, str, str]]:
             f"90 % after {t_min(llr['trials_to_90pct'])}, 95 % band after "
             f"{t_min(llr['band_trial'])}; "
             f"steady swing-up (M4) per repetition: {llr['steady_trials']}",
-            "reproduced" if 30 <= min(llr["trials_to_90pct"], llr["band_trial"]) <= 90
-            else "differs",
+            within(60, llr),
             "either M1 within ±50 % of 60 trials (M3 not recorded: per-step states are not kept)",
         ))  # fmt: skip
     if ml and llr:
@@ -264,25 +277,29 @@ def claims(m: dict[str, dict]) -> list[tuple[str, str, str, str]]:
             f"M1(MLAC)/M1(VGBP-LLR) = {ml['trials_to_90pct']}/{llr['trials_to_90pct']} = "
             f"{ratio:.2f} "
             f"(per-repetition M1 Welch p = {p:.2g})",
-            "reproduced" if ratio > 1 else "differs",
-            "ratio > 1 (thesis ≈ 3)",
+            ordering(ratio > 1, p),
+            "ratio > 1 (thesis ≈ 3), Welch p < 0.05 on the per-repetition M1",
         ))  # fmt: skip
     if sa and ml and llr:
+        p_ml = welch(sa["per_rep_m1"], ml["per_rep_m1"])
+        p_llr = welch(sa["per_rep_m1"], llr["per_rep_m1"])
         rows.append((
             "C6.6 Sarsa needs more interaction than the model-learning algorithms",
             f"M1: Sarsa {t_min(sa['trials_to_90pct'])}, MLAC {t_min(ml['trials_to_90pct'])}, "
-            f"VGBP-LLR {t_min(llr['trials_to_90pct'])}",
-            "reproduced (both readings)" if sa["trials_to_90pct"] > max(
-                ml["trials_to_90pct"], llr["trials_to_90pct"]) else
-            "weaker reading only" if sa["trials_to_90pct"] > llr["trials_to_90pct"] else "differs",
-            "literal: slower than MLAC and VGBP-LLR; weaker: slower than VGBP-LLR",
+            f"VGBP-LLR {t_min(llr['trials_to_90pct'])} (per-repetition M1, Welch p: Sarsa vs "
+            f"MLAC {p_ml:.2g}, vs VGBP-LLR {p_llr:.2g})",
+            "literal reading: " + ordering(sa["trials_to_90pct"] > ml["trials_to_90pct"], p_ml)
+            + "; weaker reading: "
+            + ordering(sa["trials_to_90pct"] > llr["trials_to_90pct"], p_llr),
+            "literal: slower than MLAC (and VGBP-LLR); weaker: slower than VGBP-LLR; each with "
+            "Welch p < 0.05",
         ))  # fmt: skip
         p = welch(sa["per_rep_final"], llr["per_rep_final"])
         rows.append((
             "C6.7 Sarsa's final performance is slightly better than VGBP-LLR's",
             f"final return Sarsa {ci(sa)} vs VGBP-LLR {ci(llr)} (Welch p = {p:.2g})",
-            "reproduced" if sa["final_return"] > llr["final_return"] else "differs",
-            "M2(sarsa) > M2(vgbp-llr)",
+            ordering(sa["final_return"] > llr["final_return"], p),
+            "M2(sarsa) > M2(vgbp-llr), Welch p < 0.05",
         ))  # fmt: skip
     if sa and lstd:
         a, b = sa["final_return_ci95"], lstd["final_return_ci95"]
@@ -375,8 +392,10 @@ def write_report(m: dict[str, dict], path: Path, counts: dict) -> None:
         "|---|---|---|---|",
     ]
     lines += [f"| {c} | {v} | {d} | {r} |" for c, v, d, r in claims(m)]
-    lines += ["", "![learning curves](figures/baselines_pendulum.png)", "",
-              "Learning curves of every pendulum agent (mean and 95 % band, style of Fig. 6-2h).",
+    lines += ["", "![learning curves](figures/baselines_pendulum_smoothed.png)", "",
+              "Mean learning curve of every pendulum agent (5-trial moving mean, as Fig. 6-2h); "
+              "with 95 % bands and the unclipped range: "
+              "[figures/baselines_pendulum.png](figures/baselines_pendulum.png).",
               "", "## All studies", "",
               "| study | reps × trials | final return (95 % CI) | M1 (90 %) | M1 (95 % band) | "
               "success (last 10 %) | greedy swings |",
@@ -394,6 +413,35 @@ def write_report(m: dict[str, dict], path: Path, counts: dict) -> None:
         "",
     ]
     atomic_write_text(path, "\n".join(lines))
+
+
+def plot_smoothed(run_dirs: list[Path], names: list[str], out: Path, window: int = 5) -> None:
+    """Fig. 6-2h's view: the mean curves, each a ``window``-trial moving mean, on the range
+    from the zero-action return up (early failed trials below it are cut off)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    kernel = np.ones(window) / window
+    for run_dir, name in zip(run_dirs, names, strict=True):
+        ret = read_repetitions(run_dir)["return"]
+        mean = np.convolve(ret.mean(axis=0), kernel, mode="valid")
+        trials = np.arange(window, ret.shape[1] + 1)
+        ax.plot(trials, mean, label=f"{name} (n={ret.shape[0]})")
+    ax.axhline(ZERO_RETURN, color="0.5", ls=":", lw=1, label="zero action")
+    ax.set_ylim(1.25 * ZERO_RETURN, 0.0)
+    ax.set_xlabel("trial number (3 s each; 20 trials = 1 min)")
+    ax.set_ylabel(f"return per trial, {window}-trial moving mean")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    ax.set_title("pendulum swing-up, mean learning curves (cf. Fig. 6-2h)")
+    fig.tight_layout()
+    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(out)
 
 
 def main() -> None:
@@ -427,9 +475,10 @@ def main() -> None:
     figures = Path("docs/results/figures")
     curves = [done[a] for a in CURVE_AGENTS if a in done]
     if curves:
-        plot_runs(curves, figures / "baselines_pendulum.png",
-                  [a for a in CURVE_AGENTS if a in done],
+        names = [a for a in CURVE_AGENTS if a in done]
+        plot_runs(curves, figures / "baselines_pendulum.png", names,
                   title="pendulum swing-up: every agent (nominal)")  # fmt: skip
+        plot_smoothed(curves, names, figures / "baselines_pendulum_smoothed.png")
     atomic_write_text(args.out / "results.json", json.dumps(measured, indent=2, default=float))
     counts = {k: getattr(args, k) for k in ("reps", "trials", "setup_reps", "setup_trials")}
     write_report(measured, Path("docs/results/baselines.md"), counts)
