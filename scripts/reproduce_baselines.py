@@ -412,7 +412,76 @@ def write_report(m: dict[str, dict], path: Path, counts: dict) -> None:
         "first trials do not depend on how many follow), the nominal reference of C8.3.",
         "",
     ]
+    lines += notes(m)
+    lines += mismatch_section()
     atomic_write_text(path, "\n".join(lines))
+
+
+def notes(m: dict[str, dict]) -> list[str]:
+    """What the numbers say, and what differs from the thesis' agents."""
+    out = ["## Reading and differences from the thesis", ""]
+    ml, llr = m.get("mlac"), m.get("vgbp-llr")
+    if ml and llr:
+        out += [
+            f"- At these counts, **MLAC learns much faster than in the thesis** (90 % after "
+            f"{ml['trials_to_90pct']} trials against ≈180): its final return "
+            f"({ml['final_return']:.0f}) ties VGBP-LSTD's and beats VGBP-LLR's "
+            f"({llr['final_return']:.0f}) with the same critic and model, as the thesis says, "
+            "but VGBP-LLR's head start over MLAC is much smaller than the thesis' 3×. Our MLAC "
+            "follows Grondman's own code for the parts the thesis leaves out (actor update of "
+            "the neighbours found before inserting the sample plus the new one, model queried "
+            "at π(s), ∂V/∂s at the predicted next state) and (6-19) as printed for the gradient; "
+            "the critic keeps vgbp-llr's merge radius (our addition, see "
+            "`lrsel/critics/llr_critic.py`). Any of these, or the lost figure's smoothing, may "
+            "explain the gap; `--set actor_gradient=reward_value` is Grondman's variant.",
+        ]
+    out += [
+        "- Final returns and success rates include exploration (the thesis plots learning "
+        "trials); the greedy swing counts come from one rollout of each final agent.",
+        "- `q-learning` is not in the thesis' experiments (toolbox only): Sarsa's features, "
+        "exploration and α, no traces.",
+    ]
+    sp, sn, spp = (m.get(k) for k in ("setup_vgbp-lstd_predictor", "setup_vgbp-lstd",
+                                      "setup-predicted_vgbp-lstd"))  # fmt: skip
+    if sp and sn and spp:
+        out += [
+            f"- **On the setup twin the predictor helps but does not restore nominal learning**: "
+            f"final return {sp['final_return']:.0f} with it, {sn['final_return']:.0f} without, "
+            f"{spp['final_return']:.0f} with the delay removed outright (`setup-predicted`), "
+            f"{m['vgbp-lstd@50']['final_return']:.0f} on the nominal model over the same 50 "
+            "trials. The delay is only part of what the twin does to VGBP: with it gone, "
+            "friction, the finite-difference velocity and the faulty readings still leave the "
+            "return far from nominal, so `setup-predicted` stays — it separates the delay "
+            "(which the predictor addresses) from the rest (which it cannot).",
+        ]
+    return out + [""]
+
+
+MISMATCH = Path("runs/mismatch_predictor")
+OLD_MISMATCH = (
+    "Without the predictor (docs/results/mismatch.md, 10 × 100, seed 7, before this change): "
+    "relearned final return nominal −1210, `setup` −4192, `delay` −4272, `setup-predicted` "
+    "−3233."
+)
+
+
+def mismatch_section() -> list[str]:
+    """The ``lrsel mismatch`` run of VGBP-LSTD with the predictor, if it has been made."""
+    table = MISMATCH / "mismatch.md"
+    if not table.is_file():
+        return []
+    text = table.read_text().splitlines()
+    return [
+        "## Relearning on the setup with the predictor (`lrsel mismatch`)",
+        "",
+        "`lrsel mismatch pendulum-swingup --agent vgbp-lstd --set predictor=model --eval "
+        "setup,delay,setup-predicted --reps 3 --trials 100 --seed 7` (d = each variant's "
+        "declared delay: 1 on `setup` and `delay`, 0 on `nominal` and `setup-predicted`, "
+        "where the predictor changes nothing). " + OLD_MISMATCH,
+        "",
+        *text[2:],
+        "",
+    ]
 
 
 def plot_smoothed(run_dirs: list[Path], names: list[str], out: Path, window: int = 5) -> None:
