@@ -108,7 +108,8 @@ def test_rerunning_a_finished_run_rewrites_no_repetition(tmp_path):
         ),
         (
             ("run", "pendulum-swingup", "--agent", "nosuchagent"),
-            "unknown agent 'nosuchagent'; accepted: random, vgbp-llr, vgbp-lstd, vgbp-td, zero",
+            "unknown agent 'nosuchagent'; accepted: mlac, q-learning, random, sarsa, vgbp-llr, "
+            "vgbp-lstd, vgbp-td, zero",
         ),
         (("run", "pendulum-swingup", "--agent", "zero", "--variant", "bogus"), "nominal, setup"),
         (("run", "pendulum-swingup", "--agent", "zero", "--set", "sigma=1"), "valid keys"),
