@@ -21,6 +21,7 @@ runs the thesis' 20 repetitions (20 x 200, setup 20 x 50). The report states the
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -471,6 +472,20 @@ def mismatch_section() -> list[str]:
     if not table.is_file():
         return []
     text = table.read_text().splitlines()
+    with open(MISMATCH / "mismatch.csv") as f:
+        rows = {r["variant"]: r for r in csv.DictReader(f)}
+    got = {v: float(rows[v]["relearn_final"]) for v in ("nominal", "setup", "delay") if v in rows}
+    summary = []
+    if len(got) == 3:
+        summary = [
+            f"**The predictor removes the delay's harm**: relearning with a pure one-step delay "
+            f"ends at {got['delay']:.0f} with it against −4272 without (nominal "
+            f"{got['nominal']:.0f}); on the full `setup` twin at {got['setup']:.0f} against "
+            "−4192 — better, but the twin's other effects (friction, finite-difference "
+            "velocity, faulty readings) still cost most of the return, which is why "
+            "`setup-predicted` (delay removed, the rest kept) fails too and is kept.",
+            "",
+        ]
     return [
         "## Relearning on the setup with the predictor (`lrsel mismatch`)",
         "",
@@ -479,6 +494,7 @@ def mismatch_section() -> list[str]:
         "declared delay: 1 on `setup` and `delay`, 0 on `nominal` and `setup-predicted`, "
         "where the predictor changes nothing). " + OLD_MISMATCH,
         "",
+        *summary,
         *text[2:],
         "",
     ]
