@@ -11,6 +11,8 @@ as it finishes, a rerun skips finished ones and a study whose summary exists):
       vgbp-lstd on `setup` with predictor=model (d = the twin's 1-step delay),
       vgbp-lstd on `setup` without it, vgbp-lstd on `setup-predicted` (delay removed)
   (vac, if registered, on nominal and `setup` for C8.4/C8.5)
+  `lrsel mismatch` of VGBP-LSTD with predictor=model, --setup-reps x 100 trials, relearning
+      on `setup`, `delay` and `setup-predicted` (runs/mismatch_predictor)
 
 The default counts fit the shared machine (a few CPU-minutes per study); ``--thesis``
 runs the thesis' 20 repetitions (20 x 200, setup 20 x 50). The report states the counts.
@@ -466,6 +468,21 @@ OLD_MISMATCH = (
 )
 
 
+def run_predictor_mismatch(reps: int, workers: int | None) -> None:
+    """``lrsel mismatch`` of VGBP-LSTD with the predictor, as the section's command says
+    (continuable: the protocol's folder keeps finished repetitions)."""
+    from lrsel.mismatch import EvalVariant, MismatchPlan, run_mismatch
+
+    plan = MismatchPlan(
+        PEND, ["vgbp-lstd"], reps=reps, trials=100,
+        variants=[EvalVariant(v) for v in ("setup", "delay", "setup-predicted")],
+        eval_trials=4, relearn=True, seed=7, workers=workers, overrides={"predictor": "model"},
+    )  # fmt: skip
+    MISMATCH.mkdir(parents=True, exist_ok=True)
+    print(f"== mismatch with the predictor: {reps} x 100 trials", flush=True)
+    run_mismatch(plan, MISMATCH, quiet=True)
+
+
 def mismatch_section() -> list[str]:
     """The ``lrsel mismatch`` run of VGBP-LSTD with the predictor, if it has been made."""
     table = MISMATCH / "mismatch.md"
@@ -490,7 +507,8 @@ def mismatch_section() -> list[str]:
         "## Relearning on the setup with the predictor (`lrsel mismatch`)",
         "",
         "`lrsel mismatch pendulum-swingup --agent vgbp-lstd --set predictor=model --eval "
-        "setup,delay,setup-predicted --reps 3 --trials 100 --seed 7` (d = each variant's "
+        "setup,delay,setup-predicted --reps 3 --trials 100 --seed 7`, run by this script "
+        "with `--setup-reps` repetitions (d = each variant's "
         "declared delay: 1 on `setup` and `delay`, 0 on `nominal` and `setup-predicted`, "
         "where the predictor changes nothing). " + OLD_MISMATCH,
         "",
@@ -553,6 +571,8 @@ def main() -> None:
                 done[study.name] = out
             continue
         done[study.name] = run_study(study, args.out, args.workers, args.seed)
+    if not args.report_only and (not args.only or "mismatch" in args.only):
+        run_predictor_mismatch(args.setup_reps, args.workers)
     variants = {st.name: st.variant for st in all_studies}
     measured = {name: metrics(path, variant=variants[name]) for name, path in done.items()}
     if "vgbp-lstd" in done:
