@@ -104,16 +104,18 @@ def test_epsilon_schedule_and_action_sets_are_the_thesis_ones():
 def test_sarsa_acts_with_the_action_it_bootstrapped_from():
     spec = load_spec("pendulum-swingup")
     agent = agent_class("sarsa").build(spec, {}, rng=1)
-    agent.begin_trial(np.array([np.pi, 0.0]))
     s = np.array([np.pi, 0.0])
+    agent.begin_trial(s)
+    bootstrapped = None
     for k in range(30):
         a = agent.act(s)
+        if bootstrapped is not None:  # the a' of the last TD target is the action taken now
+            assert np.array_equal(a, agent.actions[bootstrapped])
         s2 = np.array([np.pi - 0.01 * (k + 1), -0.3 * (k + 1)])
         agent.observe(s, a, -5.0, s2, False)
-        chosen = agent._next[2]
-        assert np.array_equal(agent.act(s2), agent.actions[chosen])
-        agent._taken = None  # that act was a probe: the next one below is the real step
+        bootstrapped = agent._next[2]
         s = s2
+    assert agent.policy.epsilon == 1.0  # trial 1 of eq. 6-40: every action is random
 
 
 def test_mlac_actor_update_moves_the_neighbours_and_the_new_sample_only():
