@@ -11,6 +11,8 @@ as it finishes, a rerun skips finished ones and a study whose summary exists):
       vgbp-lstd on `setup` with predictor=model (d = the twin's 1-step delay),
       vgbp-lstd on `setup` without it, vgbp-lstd on `setup-predicted` (delay removed)
   (vac, if registered, on nominal and `setup` for C8.4/C8.5)
+  `lrsel mismatch` of VGBP-LSTD with predictor=model, --setup-reps x 100 trials, relearning
+      on `setup`, `delay` and `setup-predicted` (runs/mismatch_predictor)
 
 The default counts fit the shared machine (a few CPU-minutes per study); ``--thesis``
 runs the thesis' 20 repetitions (20 x 200, setup 20 x 50). The report states the counts.
@@ -21,6 +23,7 @@ runs the thesis' 20 repetitions (20 x 200, setup 20 x 50). The report states the
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -211,6 +214,22 @@ def modal_share(x: dict) -> float:
     return float(counts.max() / len(sw))
 
 
+def within(n: float, x: dict) -> str:
+    """THESIS-AC §10: a "≈ n trials" claim is matched if either M1 lies within ±50 % of n;
+    says which one matched."""
+    ok = {k: 0.5 * n <= x[k] <= 1.5 * n for k in ("trials_to_90pct", "band_trial")}
+    if ok["trials_to_90pct"]:
+        return "reproduced"
+    return "reproduced by the 95 % band M1 only" if ok["band_trial"] else "differs"
+
+
+def ordering(holds: bool, p: float) -> str:
+    """Verdict of an ordering claim: it must hold with Welch p < 0.05 (THESIS-AC §10)."""
+    if not holds:
+        return "differs"
+    return "reproduced" if p < 0.05 else "same direction, not significant"
+
+
 def claims(m: dict[str, dict]) -> list[tuple[str, str, str, str]]:
     rows = []
     ml, llr, lstd, sa = (m.get(k) for k in ("mlac", "vgbp-llr", "vgbp-lstd", "sarsa"))
@@ -222,8 +241,7 @@ def claims(m: dict[str, dict]) -> list[tuple[str, str, str, str]]:
             f"{t_min(ml['band_trial'])}; CI half-width over the last 20 trials "
             f"{ml['ci_half_last20']:.0f} (VGBP-LLR {llr['ci_half_last20']:.0f}, Sarsa "
             f"{sa['ci_half_last20']:.0f}); final success {100 * ml['final_success_rate']:.0f} %",
-            "reproduced" if 90 <= min(ml["trials_to_90pct"], ml["band_trial"]) <= 270
-            and narrow == "mlac" else "differs",
+            within(180, ml) if narrow == "mlac" else "differs",
             "either M1 within ±50 % of 180 trials and MLAC's CI the narrowest",
         ))  # fmt: skip
     if ml and llr and lstd and sa:
@@ -234,9 +252,8 @@ def claims(m: dict[str, dict]) -> list[tuple[str, str, str, str]]:
             "C6.2 MLAC's final policy is the best of MLAC, VGBP-LLR, VGBP-LSTD and Sarsa",
             f"final return MLAC {ci(ml)}; VGBP-LLR {ci(llr)}; VGBP-LSTD {ci(lstd)}; Sarsa {ci(sa)} "
             f"(MLAC vs best other, {best}: Welch p = {p:.2g})",
-            "reproduced" if ml["final_return"] >= max(x["final_return"] for x in others.values())
-            else "differs",
-            "M2(mlac) ≥ every other M2",
+            ordering(ml["final_return"] >= others[best]["final_return"], p),
+            "M2(mlac) ≥ every other M2, Welch p < 0.05 against the best other",
         ))  # fmt: skip
     if llr:
         rows.append((
@@ -244,8 +261,7 @@ def claims(m: dict[str, dict]) -> list[tuple[str, str, str, str]]:
             f"90 % after {t_min(llr['trials_to_90pct'])}, 95 % band after "
             f"{t_min(llr['band_trial'])}; "
             f"steady swing-up (M4) per repetition: {llr['steady_trials']}",
-            "reproduced" if 30 <= min(llr["trials_to_90pct"], llr["band_trial"]) <= 90
-            else "differs",
+            within(60, llr),
             "either M1 within ±50 % of 60 trials (M3 not recorded: per-step states are not kept)",
         ))  # fmt: skip
     if ml and llr:
@@ -264,25 +280,29 @@ def claims(m: dict[str, dict]) -> list[tuple[str, str, str, str]]:
             f"M1(MLAC)/M1(VGBP-LLR) = {ml['trials_to_90pct']}/{llr['trials_to_90pct']} = "
             f"{ratio:.2f} "
             f"(per-repetition M1 Welch p = {p:.2g})",
-            "reproduced" if ratio > 1 else "differs",
-            "ratio > 1 (thesis ≈ 3)",
+            ordering(ratio > 1, p),
+            "ratio > 1 (thesis ≈ 3), Welch p < 0.05 on the per-repetition M1",
         ))  # fmt: skip
     if sa and ml and llr:
+        p_ml = welch(sa["per_rep_m1"], ml["per_rep_m1"])
+        p_llr = welch(sa["per_rep_m1"], llr["per_rep_m1"])
         rows.append((
             "C6.6 Sarsa needs more interaction than the model-learning algorithms",
             f"M1: Sarsa {t_min(sa['trials_to_90pct'])}, MLAC {t_min(ml['trials_to_90pct'])}, "
-            f"VGBP-LLR {t_min(llr['trials_to_90pct'])}",
-            "reproduced (both readings)" if sa["trials_to_90pct"] > max(
-                ml["trials_to_90pct"], llr["trials_to_90pct"]) else
-            "weaker reading only" if sa["trials_to_90pct"] > llr["trials_to_90pct"] else "differs",
-            "literal: slower than MLAC and VGBP-LLR; weaker: slower than VGBP-LLR",
+            f"VGBP-LLR {t_min(llr['trials_to_90pct'])} (per-repetition M1, Welch p: Sarsa vs "
+            f"MLAC {p_ml:.2g}, vs VGBP-LLR {p_llr:.2g})",
+            "literal reading: " + ordering(sa["trials_to_90pct"] > ml["trials_to_90pct"], p_ml)
+            + "; weaker reading: "
+            + ordering(sa["trials_to_90pct"] > llr["trials_to_90pct"], p_llr),
+            "literal: slower than MLAC (and VGBP-LLR); weaker: slower than VGBP-LLR; each with "
+            "Welch p < 0.05",
         ))  # fmt: skip
         p = welch(sa["per_rep_final"], llr["per_rep_final"])
         rows.append((
             "C6.7 Sarsa's final performance is slightly better than VGBP-LLR's",
             f"final return Sarsa {ci(sa)} vs VGBP-LLR {ci(llr)} (Welch p = {p:.2g})",
-            "reproduced" if sa["final_return"] > llr["final_return"] else "differs",
-            "M2(sarsa) > M2(vgbp-llr)",
+            ordering(sa["final_return"] > llr["final_return"], p),
+            "M2(sarsa) > M2(vgbp-llr), Welch p < 0.05",
         ))  # fmt: skip
     if sa and lstd:
         a, b = sa["final_return_ci95"], lstd["final_return_ci95"]
@@ -375,8 +395,10 @@ def write_report(m: dict[str, dict], path: Path, counts: dict) -> None:
         "|---|---|---|---|",
     ]
     lines += [f"| {c} | {v} | {d} | {r} |" for c, v, d, r in claims(m)]
-    lines += ["", "![learning curves](figures/baselines_pendulum.png)", "",
-              "Learning curves of every pendulum agent (mean and 95 % band, style of Fig. 6-2h).",
+    lines += ["", "![learning curves](figures/baselines_pendulum_smoothed.png)", "",
+              "Mean learning curve of every pendulum agent (5-trial moving mean, as Fig. 6-2h); "
+              "with 95 % bands and the unclipped range: "
+              "[figures/baselines_pendulum.png](figures/baselines_pendulum.png).",
               "", "## All studies", "",
               "| study | reps × trials | final return (95 % CI) | M1 (90 %) | M1 (95 % band) | "
               "success (last 10 %) | greedy swings |",
@@ -393,7 +415,136 @@ def write_report(m: dict[str, dict], path: Path, counts: dict) -> None:
         "first trials do not depend on how many follow), the nominal reference of C8.3.",
         "",
     ]
+    lines += notes(m)
+    lines += mismatch_section()
     atomic_write_text(path, "\n".join(lines))
+
+
+def notes(m: dict[str, dict]) -> list[str]:
+    """What the numbers say, and what differs from the thesis' agents."""
+    out = ["## Reading and differences from the thesis", ""]
+    ml, llr = m.get("mlac"), m.get("vgbp-llr")
+    if ml and llr:
+        out += [
+            f"- At these counts, **MLAC learns much faster than in the thesis** (90 % after "
+            f"{ml['trials_to_90pct']} trials against ≈180): its final return "
+            f"({ml['final_return']:.0f}) ties VGBP-LSTD's and beats VGBP-LLR's "
+            f"({llr['final_return']:.0f}) with the same critic and model, as the thesis says, "
+            "but VGBP-LLR's head start over MLAC is much smaller than the thesis' 3×. Our MLAC "
+            "follows Grondman's own code for the parts the thesis leaves out (actor update of "
+            "the neighbours found before inserting the sample plus the new one, model queried "
+            "at π(s), ∂V/∂s at the predicted next state) and (6-19) as printed for the gradient; "
+            "the critic keeps vgbp-llr's merge radius (our addition, see "
+            "`lrsel/critics/llr_critic.py`). Any of these, or the lost figure's smoothing, may "
+            "explain the gap; `--set actor_gradient=reward_value` is Grondman's variant.",
+        ]
+    out += [
+        "- Final returns and success rates include exploration (the thesis plots learning "
+        "trials); the greedy swing counts come from one rollout of each final agent.",
+        "- `q-learning` is not in the thesis' experiments (toolbox only): Sarsa's features, "
+        "exploration and α, no traces.",
+    ]
+    sp, sn, spp = (m.get(k) for k in ("setup_vgbp-lstd_predictor", "setup_vgbp-lstd",
+                                      "setup-predicted_vgbp-lstd"))  # fmt: skip
+    if sp and sn and spp:
+        out += [
+            f"- **On the setup twin the predictor helps but does not restore nominal learning**: "
+            f"final return {sp['final_return']:.0f} with it, {sn['final_return']:.0f} without, "
+            f"{spp['final_return']:.0f} with the delay removed outright (`setup-predicted`), "
+            f"{m['vgbp-lstd@50']['final_return']:.0f} on the nominal model over the same 50 "
+            "trials. The delay is only part of what the twin does to VGBP: with it gone, "
+            "friction, the finite-difference velocity and the faulty readings still leave the "
+            "return far from nominal, so `setup-predicted` stays — it separates the delay "
+            "(which the predictor addresses) from the rest (which it cannot).",
+        ]
+    return out + [""]
+
+
+MISMATCH = Path("runs/mismatch_predictor")
+OLD_MISMATCH = (
+    "Without the predictor (docs/results/mismatch.md, 10 × 100, seed 7, before this change): "
+    "relearned final return nominal −1210, `setup` −4192, `delay` −4272, `setup-predicted` "
+    "−3233."
+)
+
+
+def run_predictor_mismatch(reps: int, workers: int | None) -> None:
+    """``lrsel mismatch`` of VGBP-LSTD with the predictor, as the section's command says
+    (continuable: the protocol's folder keeps finished repetitions)."""
+    from lrsel.mismatch import EvalVariant, MismatchPlan, run_mismatch
+
+    plan = MismatchPlan(
+        PEND, ["vgbp-lstd"], reps=reps, trials=100,
+        variants=[EvalVariant(v) for v in ("setup", "delay", "setup-predicted")],
+        eval_trials=4, relearn=True, seed=7, workers=workers, overrides={"predictor": "model"},
+    )  # fmt: skip
+    MISMATCH.mkdir(parents=True, exist_ok=True)
+    print(f"== mismatch with the predictor: {reps} x 100 trials", flush=True)
+    run_mismatch(plan, MISMATCH, quiet=True)
+
+
+def mismatch_section() -> list[str]:
+    """The ``lrsel mismatch`` run of VGBP-LSTD with the predictor, if it has been made."""
+    table = MISMATCH / "mismatch.md"
+    if not table.is_file():
+        return []
+    text = table.read_text().splitlines()
+    with open(MISMATCH / "mismatch.csv") as f:
+        rows = {r["variant"]: r for r in csv.DictReader(f)}
+    got = {v: float(rows[v]["relearn_final"]) for v in ("nominal", "setup", "delay") if v in rows}
+    summary = []
+    if len(got) == 3:
+        summary = [
+            f"**The predictor removes the delay's harm**: relearning with a pure one-step delay "
+            f"ends at {got['delay']:.0f} with it against −4272 without (nominal "
+            f"{got['nominal']:.0f}); on the full `setup` twin at {got['setup']:.0f} against "
+            "−4192 — better, but the twin's other effects (friction, finite-difference "
+            "velocity, faulty readings) still cost most of the return, which is why "
+            "`setup-predicted` (delay removed, the rest kept) fails too and is kept.",
+            "",
+        ]
+    return [
+        "## Relearning on the setup with the predictor (`lrsel mismatch`)",
+        "",
+        "`lrsel mismatch pendulum-swingup --agent vgbp-lstd --set predictor=model --eval "
+        "setup,delay,setup-predicted --reps 3 --trials 100 --seed 7`, run by this script "
+        "with `--setup-reps` repetitions (d = each variant's "
+        "declared delay: 1 on `setup` and `delay`, 0 on `nominal` and `setup-predicted`, "
+        "where the predictor changes nothing). " + OLD_MISMATCH,
+        "",
+        *summary,
+        *text[2:],
+        "",
+    ]
+
+
+def plot_smoothed(run_dirs: list[Path], names: list[str], out: Path, window: int = 5) -> None:
+    """Fig. 6-2h's view: the mean curves, each a ``window``-trial moving mean, on the range
+    from the zero-action return up (early failed trials below it are cut off)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    kernel = np.ones(window) / window
+    for run_dir, name in zip(run_dirs, names, strict=True):
+        ret = read_repetitions(run_dir)["return"]
+        mean = np.convolve(ret.mean(axis=0), kernel, mode="valid")
+        trials = np.arange(window, ret.shape[1] + 1)
+        ax.plot(trials, mean, label=f"{name} (n={ret.shape[0]})")
+    ax.axhline(ZERO_RETURN, color="0.5", ls=":", lw=1, label="zero action")
+    ax.set_ylim(1.25 * ZERO_RETURN, 0.0)
+    ax.set_xlabel("trial number (3 s each; 20 trials = 1 min)")
+    ax.set_ylabel(f"return per trial, {window}-trial moving mean")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    ax.set_title("pendulum swing-up, mean learning curves (cf. Fig. 6-2h)")
+    fig.tight_layout()
+    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(out)
 
 
 def main() -> None:
@@ -420,6 +571,8 @@ def main() -> None:
                 done[study.name] = out
             continue
         done[study.name] = run_study(study, args.out, args.workers, args.seed)
+    if not args.report_only and (not args.only or "mismatch" in args.only):
+        run_predictor_mismatch(args.setup_reps, args.workers)
     variants = {st.name: st.variant for st in all_studies}
     measured = {name: metrics(path, variant=variants[name]) for name, path in done.items()}
     if "vgbp-lstd" in done:
@@ -427,9 +580,10 @@ def main() -> None:
     figures = Path("docs/results/figures")
     curves = [done[a] for a in CURVE_AGENTS if a in done]
     if curves:
-        plot_runs(curves, figures / "baselines_pendulum.png",
-                  [a for a in CURVE_AGENTS if a in done],
+        names = [a for a in CURVE_AGENTS if a in done]
+        plot_runs(curves, figures / "baselines_pendulum.png", names,
                   title="pendulum swing-up: every agent (nominal)")  # fmt: skip
+        plot_smoothed(curves, names, figures / "baselines_pendulum_smoothed.png")
     atomic_write_text(args.out / "results.json", json.dumps(measured, indent=2, default=float))
     counts = {k: getattr(args, k) for k in ("reps", "trials", "setup_reps", "setup_trials")}
     write_report(measured, Path("docs/results/baselines.md"), counts)
