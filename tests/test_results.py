@@ -475,3 +475,29 @@ def test_the_readmes_recording_reader_gives_back_the_run(tmp_path):
         rewards = [r["/reward"] for r in steps if r["trial"] == row[0]]
         assert math.fsum(rewards) == pytest.approx(row[1], rel=1e-12)
     assert all(abs(r["/state/theta"]) <= np.pi for r in steps)
+
+
+def test_every_json_writer_goes_through_the_strict_helper():
+    """No module writes JSON text of its own: ``json.dump``/``json.dumps`` appear only in
+    ``lrsel/records.py`` (the helper), in fingerprints (hashed) and comparisons, never written."""
+    root = Path(__file__).resolve().parents[1]
+    hashed = {
+        "lrsel/runs.py",
+        "lrsel/agents/base.py",
+        "lrsel/reference/compute.py",
+        "lrsel/results.py",
+    }  # fmt: skip (results: compares parameter values)
+    for path in sorted((root / "lrsel").rglob("*.py")) + sorted((root / "scripts").glob("*.py")):
+        name = path.relative_to(root).as_posix()
+        text = path.read_text()
+        if name == "lrsel/records.py" or ("json.dump" not in text):
+            continue
+        assert name in hashed, f"{name} writes JSON without lrsel.records.write_json"
+
+
+def test_a_reference_record_is_written_strictly(tmp_path):
+    from lrsel.reference import store
+
+    path = store.save({"summary": {"optimum_return": math.nan}, "x": math.inf}, PEND, "v",
+                      tmp_path)  # fmt: skip
+    assert strict_load(path.read_text()) == {"summary": {"optimum_return": None}, "x": None}
