@@ -65,9 +65,11 @@ CSV_COLUMNS = ROW_COLUMNS + IDENTITY_COLUMNS
 """The columns of ``rep-RRR.csv``: a row and the identity of its repetition."""
 EVAL_ROW_COLUMNS = (
     "trial", "eval_trial", "return", "discounted_return", "steps", "terminated", "success",
+    "reached_top", "swings",
 )  # fmt: skip
 """A greedy evaluation trial: ``trial`` the learning trials completed before it,
-``eval_trial`` its number (from 1) within that evaluation."""
+``eval_trial`` its number (from 1) within that evaluation; ``reached_top`` and ``swings`` as
+in a learning row (M5's swing count is defined on the greedy rollout)."""
 EVAL_CSV_COLUMNS = EVAL_ROW_COLUMNS + IDENTITY_COLUMNS
 """The columns of ``eval-RRR.csv``."""
 DEFAULT_EVAL_TRIALS = 4
@@ -400,11 +402,13 @@ def greedy_evaluation(config: RunConfig, rep: int, agent, learned: int) -> list[
     env = load(config.task, config.variant, seed=evaluation_seed(config, rep))
     gamma = spec.discount
     steps_held = int(round(spec.success.hold_time / env.control_timestep())) if spec.success else 0
-    states = np.empty((trial_steps(spec.time_limit, env), spec.state_dim))
+    states = np.empty((trial_steps(spec.time_limit, env) + 1, spec.state_dim))  # s(0)..s(T)
+    swings = domain_of(spec.domain).swings
     rows = []
     for j in range(config.eval_trials):
         ts = env.reset()
         s = ts.observation["state"]
+        states[0] = env.task.last_state
         ret = disc_ret = 0.0
         discount, k = 1.0, 0
         while True:
@@ -423,14 +427,19 @@ def greedy_evaluation(config: RunConfig, rep: int, agent, learned: int) -> list[
             ret += ts.reward
             disc_ret += discount * ts.reward
             discount *= gamma
-            states[k] = env.task.last_state
+            states[k + 1] = env.task.last_state
             k += 1
             s = ts.observation["state"]
             if ts.last():
                 break
         terminal = ts.discount == 0.0
-        success = trial_success(states[:k], spec, steps_held) and not terminal
-        rows.append((learned, j + 1, ret, disc_ret, k, int(terminal), int(success)))
+        success = trial_success(states[1 : k + 1], spec, steps_held) and not terminal
+        top = reached_success_region(states[1 : k + 1], spec)
+        n_swings = None if swings is None else swings(states[: k + 1])
+        rows.append((
+            learned, j + 1, ret, disc_ret, k, int(terminal), int(success),
+            "" if top is None else int(top), "" if n_swings is None else n_swings,
+        ))  # fmt: skip
     return rows
 
 

@@ -264,7 +264,7 @@ def _run_figures(run: Path) -> dict[str, Any]:
         fields = ("trial", "eval_trial", "return", "discounted_return", "steps", "terminated",
                   "success", "rep")  # fmt: skip
         array = np.array(
-            [tuple(float(row[k]) for k in fields) for row in rows],
+            [tuple(float(row[k]) for k in fields) for row in rows],  # the fields it reads
             dtype=[(k, "f8") for k in fields],
         )
         out |= greedy_summary(array, config)

@@ -357,7 +357,10 @@ def read_evaluations(run: Run, reps: list[int]) -> np.ndarray:
     rows = []
     for r in reps:
         with open(run.eval_path(r)) as f:
-            rows += [(*(float(row[c]) for c in EVAL_ROW_COLUMNS), r) for row in csv.DictReader(f)]
+            rows += [
+                (*(float(row[c]) if row[c] != "" else np.nan for c in EVAL_ROW_COLUMNS), r)
+                for row in csv.DictReader(f)
+            ]
     return np.array(rows, dtype=dtype)
 
 

@@ -158,6 +158,20 @@ def test_count_swings_by_hand():
     assert len(t) == 9
 
 
+def plain_swings(theta, omega):
+    """Swings by a plain loop over the steps, in M5's words ("" where not defined)."""
+    near = [k for k in range(len(theta)) if abs(theta[k]) < 0.3]
+    if not near:
+        return ""
+    last, reversals = 0, 0
+    for w in omega[: near[0]]:
+        d = 1 if w > 0.5 else -1 if w < -0.5 else 0
+        if d and last and d != last:
+            reversals += 1
+        last = d or last
+    return 1 + reversals
+
+
 class KeepStates(RunObserver):
     def start(self, config, rep, env, agent) -> None:
         self.records = []
@@ -180,18 +194,7 @@ def test_reached_top_and_swings_from_the_trials_own_states():
         top = bool(np.any(np.abs(rec.states[:, 0]) < 0.1))
         assert row[col["reached_top"]] == int(top)
         seen_top |= top
-        # swings by a plain loop over the steps, M5's words
-        near = [k for k in range(len(theta)) if abs(theta[k]) < 0.3]
-        if not near:
-            assert row[col["swings"]] == ""
-            continue
-        last, reversals = 0, 0
-        for w in omega[: near[0]]:
-            d = 1 if w > 0.5 else -1 if w < -0.5 else 0
-            if d and last and d != last:
-                reversals += 1
-            last = d or last
-        assert row[col["swings"]] == 1 + reversals
+        assert row[col["swings"]] == plain_swings(theta, omega)
     assert seen_top  # the check above saw both kinds (seed 0 reaches the top by trial 5)
     assert row[col["actor_updates"]] == 0 and row[col["diverged"]] == 0  # VGBP: no actor
 
@@ -271,10 +274,15 @@ def test_greedy_evaluation_does_not_change_the_learning_curve(tmp_path):
     env = load(PEND, seed=evaluation_seed(cfg, 0))
     for row in end:
         ts, ret, disc, g = env.reset(), 0.0, 0.0, 1.0
+        states = [env.task.last_state.copy()]
         while not ts.last():
             ts = env.step(agent.greedy_action(ts.observation["state"]))
             ret, disc, g = ret + ts.reward, disc + g * ts.reward, g * spec.discount
+            states.append(env.task.last_state.copy())
         assert float(row["return"]) == ret and float(row["discounted_return"]) == disc
+        theta, omega = np.array(states).T
+        assert row["reached_top"] == str(int(np.any(np.abs(theta[1:]) < 0.1)))
+        assert row["swings"] == str(plain_swings(theta, omega))
 
     summary = json.loads((tmp_path / "every" / "summary.json").read_text())
     finals = [
