@@ -111,11 +111,13 @@ def identity(config: RunConfig, rep: int) -> tuple:
     return (load_spec(config.task).name, config.variant, config.agent, rep, config.seed)
 
 
-def has_greedy_action(agent_name: str) -> bool:
-    """Whether the agent defines a greedy action (greedy evaluation needs one)."""
+def has_greedy_action(agent: str | type) -> bool:
+    """Whether the agent (a registered name, or a class) defines a greedy action (greedy
+    evaluation needs one)."""
     from lrsel.agents.base import Agent
 
-    return agent_class(agent_name).greedy_action is not Agent.greedy_action
+    cls = agent_class(agent) if isinstance(agent, str) else agent
+    return cls.greedy_action is not Agent.greedy_action
 
 
 def repetition_seed(seed: int, rep: int) -> np.random.SeedSequence:
@@ -248,7 +250,7 @@ def repetition(
         observer.start(config, rep, env, agent)
 
     swings = domain_of(spec.domain).swings
-    points = set(config.evaluation_points()) if has_greedy_action(config.agent) else set()
+    points = set(config.evaluation_points()) if has_greedy_action(type(agent)) else set()
     divergence = Divergence(config, agent)
     rows, evaluations = [], []
     trial = k = 0

@@ -230,7 +230,7 @@ def check_folder(out: Path, fingerprint: str, configuration: dict[str, Any]) -> 
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise UserError(f"{record_path} is damaged ({exc}); choose another --out") from None
         if stored_fingerprint != fingerprint:
-            differs = ", ".join(differences(stored_conf, _plain(configuration))[:4])
+            differs = ", ".join(differences(stored_conf, strict(_plain(configuration)))[:4])
             raise UserError(
                 f"output folder {out} holds another configuration (differs in: {differs}); "
                 "choose another --out, or delete the folder to start again"
