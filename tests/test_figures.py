@@ -149,6 +149,7 @@ def test_the_checker_catches_colliding_ticks():
         assert_readable(fig)
 
 
+@pytest.mark.slow
 def test_compare_figure_is_readable(tmp_path, figures):
     from lrsel.plotting import plot_compare
     from lrsel.results import compare_rows

@@ -247,6 +247,7 @@ def test_divergence_by_returns_below_the_zero_action_after_trial_50():
 
 
 # -- greedy evaluation --------------------------------------------------------------------
+@pytest.mark.slow
 def test_greedy_evaluation_does_not_change_the_learning_curve(tmp_path):
     common = ("run", PEND, "--agent", "vgbp-lstd", "--trials", "4", "--reps", "2", "--seed", "9",
               "--quiet")  # fmt: skip
