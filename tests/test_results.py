@@ -312,9 +312,13 @@ def test_evaluation_is_part_of_the_configuration(tmp_path):
         (("--eval-every", "2", "--eval-trials", "0"), "--eval-every needs --eval-trials"),
     ],
 )
-def test_bad_evaluation_options_are_one_line(tmp_path, extra, message):
-    out = lrsel("run", PEND, "--agent", "zero", *extra, cwd=tmp_path)
-    assert out.returncode == 2 and out.stderr.count("\n") == 1 and message in out.stderr
+def test_bad_evaluation_options_are_one_line(tmp_path, monkeypatch, capsys, extra, message):
+    from lrsel.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", PEND, "--agent", "zero", *extra]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err and not list(tmp_path.iterdir())
 
 
 def test_an_agent_without_a_greedy_action_is_not_evaluated(tmp_path):
@@ -451,16 +455,20 @@ def test_compare_table_against_the_csv_files(tmp_path):
         assert float(row["greedy_normalised_score"]) == pytest.approx(gnorm, rel=1e-9)
 
 
-def test_compare_refuses_what_is_not_a_run(tmp_path):
+def test_compare_refuses_what_is_not_a_run(tmp_path, monkeypatch, capsys):
+    from lrsel.cli import main
+
+    monkeypatch.chdir(tmp_path)
     (tmp_path / "empty").mkdir()
     for args, message in (
         (("compare", "nowhere"), "nowhere is not a run folder"),
         (("compare", "empty"), "empty holds no run folder"),
         (("compare", "empty", "--table", "x.txt"), "--table expects a .csv"),
     ):
-        out = lrsel(*args, cwd=tmp_path)
-        assert out.returncode == 2 and out.stderr.count("\n") == 1, out.stderr
-        assert message in out.stderr
+        assert main(list(args)) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err, err
+    assert [p.name for p in tmp_path.iterdir()] == ["empty"]  # no table written
 
 
 def test_the_readmes_recording_reader_gives_back_the_run(tmp_path):
