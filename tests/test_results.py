@@ -143,7 +143,6 @@ def test_every_csv_has_identity_columns_and_trials_from_one(tmp_path):
 
 # -- per-trial metrics --------------------------------------------------------------------
 def test_count_swings_by_hand():
-    t = np.linspace(0, 1, 9)
     theta = np.full(9, 3.0)
     # one pull (+), one reversal (−), then up: 2 swings; jitter inside ±0.5 rad/s is ignored
     omega = np.array([0.0, 0.3, 2.0, 0.4, -0.3, -3.0, -0.2, 0.1, -1.0])
@@ -155,7 +154,6 @@ def test_count_swings_by_hand():
     assert count_swings(np.array([3.0, 2 * np.pi - 0.1]), np.array([1.0, 1.0])) == 1
     # three reversals before the top
     assert count_swings(np.r_[np.full(4, 3.0), 0.0], np.array([1.0, -1, 1, -1, 0])) == 4
-    assert len(t) == 9
 
 
 def plain_swings(theta, omega):
@@ -363,7 +361,6 @@ def test_loader_round_trip(tmp_path):
     for rep in (0, 1):
         for row in repetition(config, rep).rows:
             d = dict(zip(ROW_COLUMNS, row, strict=True))
-            d["reached_top"] = d["reached_top"]
             d["swings"] = None if d["swings"] == "" else d["swings"]
             expected.append(d | {"task": PEND, "variant": "nominal", "agent": "zero",
                                  "rep": rep, "seed": 4, "run": str(tmp_path / "r")})  # fmt: skip
