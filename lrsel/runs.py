@@ -231,7 +231,7 @@ def check_folder(out: Path, fingerprint: str, configuration: dict[str, Any]) -> 
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise UserError(f"{record_path} is damaged ({exc}); choose another --out") from None
         if stored_fingerprint != fingerprint:
-            differs = ", ".join(differences(stored_conf, _plain(configuration))[:4])
+            differs = ", ".join(differences(stored_conf, strict(_plain(configuration)))[:4])
             raise UserError(
                 f"output folder {out} holds another configuration (differs in: {differs}); "
                 "choose another --out, or delete the folder to start again"
@@ -358,7 +358,10 @@ def read_evaluations(run: Run, reps: list[int]) -> np.ndarray:
     rows = []
     for r in reps:
         with open(run.eval_path(r)) as f:
-            rows += [(*(float(row[c]) for c in EVAL_ROW_COLUMNS), r) for row in csv.DictReader(f)]
+            rows += [
+                (*(float(row[c]) if row[c] != "" else np.nan for c in EVAL_ROW_COLUMNS), r)
+                for row in csv.DictReader(f)
+            ]
     return np.array(rows, dtype=dtype)
 
 

@@ -143,7 +143,6 @@ def test_every_csv_has_identity_columns_and_trials_from_one(tmp_path):
 
 # -- per-trial metrics --------------------------------------------------------------------
 def test_count_swings_by_hand():
-    t = np.linspace(0, 1, 9)
     theta = np.full(9, 3.0)
     # one pull (+), one reversal (−), then up: 2 swings; jitter inside ±0.5 rad/s is ignored
     omega = np.array([0.0, 0.3, 2.0, 0.4, -0.3, -3.0, -0.2, 0.1, -1.0])
@@ -155,7 +154,20 @@ def test_count_swings_by_hand():
     assert count_swings(np.array([3.0, 2 * np.pi - 0.1]), np.array([1.0, 1.0])) == 1
     # three reversals before the top
     assert count_swings(np.r_[np.full(4, 3.0), 0.0], np.array([1.0, -1, 1, -1, 0])) == 4
-    assert len(t) == 9
+
+
+def plain_swings(theta, omega):
+    """Swings by a plain loop over the steps, in M5's words ("" where not defined)."""
+    near = [k for k in range(len(theta)) if abs(theta[k]) < 0.3]
+    if not near:
+        return ""
+    last, reversals = 0, 0
+    for w in omega[: near[0]]:
+        d = 1 if w > 0.5 else -1 if w < -0.5 else 0
+        if d and last and d != last:
+            reversals += 1
+        last = d or last
+    return 1 + reversals
 
 
 class KeepStates(RunObserver):
@@ -180,18 +192,7 @@ def test_reached_top_and_swings_from_the_trials_own_states():
         top = bool(np.any(np.abs(rec.states[:, 0]) < 0.1))
         assert row[col["reached_top"]] == int(top)
         seen_top |= top
-        # swings by a plain loop over the steps, M5's words
-        near = [k for k in range(len(theta)) if abs(theta[k]) < 0.3]
-        if not near:
-            assert row[col["swings"]] == ""
-            continue
-        last, reversals = 0, 0
-        for w in omega[: near[0]]:
-            d = 1 if w > 0.5 else -1 if w < -0.5 else 0
-            if d and last and d != last:
-                reversals += 1
-            last = d or last
-        assert row[col["swings"]] == 1 + reversals
+        assert row[col["swings"]] == plain_swings(theta, omega)
     assert seen_top  # the check above saw both kinds (seed 0 reaches the top by trial 5)
     assert row[col["actor_updates"]] == 0 and row[col["diverged"]] == 0  # VGBP: no actor
 
@@ -244,6 +245,7 @@ def test_divergence_by_returns_below_the_zero_action_after_trial_50():
 
 
 # -- greedy evaluation --------------------------------------------------------------------
+@pytest.mark.slow
 def test_greedy_evaluation_does_not_change_the_learning_curve(tmp_path):
     common = ("run", PEND, "--agent", "vgbp-lstd", "--trials", "4", "--reps", "2", "--seed", "9",
               "--quiet")  # fmt: skip
@@ -271,10 +273,15 @@ def test_greedy_evaluation_does_not_change_the_learning_curve(tmp_path):
     env = load(PEND, seed=evaluation_seed(cfg, 0))
     for row in end:
         ts, ret, disc, g = env.reset(), 0.0, 0.0, 1.0
+        states = [env.task.last_state.copy()]
         while not ts.last():
             ts = env.step(agent.greedy_action(ts.observation["state"]))
             ret, disc, g = ret + ts.reward, disc + g * ts.reward, g * spec.discount
+            states.append(env.task.last_state.copy())
         assert float(row["return"]) == ret and float(row["discounted_return"]) == disc
+        theta, omega = np.array(states).T
+        assert row["reached_top"] == str(int(np.any(np.abs(theta[1:]) < 0.1)))
+        assert row["swings"] == str(plain_swings(theta, omega))
 
     summary = json.loads((tmp_path / "every" / "summary.json").read_text())
     finals = [
@@ -303,9 +310,13 @@ def test_evaluation_is_part_of_the_configuration(tmp_path):
         (("--eval-every", "2", "--eval-trials", "0"), "--eval-every needs --eval-trials"),
     ],
 )
-def test_bad_evaluation_options_are_one_line(tmp_path, extra, message):
-    out = lrsel("run", PEND, "--agent", "zero", *extra, cwd=tmp_path)
-    assert out.returncode == 2 and out.stderr.count("\n") == 1 and message in out.stderr
+def test_bad_evaluation_options_are_one_line(tmp_path, monkeypatch, capsys, extra, message):
+    from lrsel.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", PEND, "--agent", "zero", *extra]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err and not list(tmp_path.iterdir())
 
 
 def test_an_agent_without_a_greedy_action_is_not_evaluated(tmp_path):
@@ -350,7 +361,6 @@ def test_loader_round_trip(tmp_path):
     for rep in (0, 1):
         for row in repetition(config, rep).rows:
             d = dict(zip(ROW_COLUMNS, row, strict=True))
-            d["reached_top"] = d["reached_top"]
             d["swings"] = None if d["swings"] == "" else d["swings"]
             expected.append(d | {"task": PEND, "variant": "nominal", "agent": "zero",
                                  "rep": rep, "seed": 4, "run": str(tmp_path / "r")})  # fmt: skip
@@ -442,16 +452,20 @@ def test_compare_table_against_the_csv_files(tmp_path):
         assert float(row["greedy_normalised_score"]) == pytest.approx(gnorm, rel=1e-9)
 
 
-def test_compare_refuses_what_is_not_a_run(tmp_path):
+def test_compare_refuses_what_is_not_a_run(tmp_path, monkeypatch, capsys):
+    from lrsel.cli import main
+
+    monkeypatch.chdir(tmp_path)
     (tmp_path / "empty").mkdir()
     for args, message in (
         (("compare", "nowhere"), "nowhere is not a run folder"),
         (("compare", "empty"), "empty holds no run folder"),
         (("compare", "empty", "--table", "x.txt"), "--table expects a .csv"),
     ):
-        out = lrsel(*args, cwd=tmp_path)
-        assert out.returncode == 2 and out.stderr.count("\n") == 1, out.stderr
-        assert message in out.stderr
+        assert main(list(args)) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err, err
+    assert [p.name for p in tmp_path.iterdir()] == ["empty"]  # no table written
 
 
 def test_the_readmes_recording_reader_gives_back_the_run(tmp_path):
@@ -475,3 +489,29 @@ def test_the_readmes_recording_reader_gives_back_the_run(tmp_path):
         rewards = [r["/reward"] for r in steps if r["trial"] == row[0]]
         assert math.fsum(rewards) == pytest.approx(row[1], rel=1e-12)
     assert all(abs(r["/state/theta"]) <= np.pi for r in steps)
+
+
+def test_every_json_writer_goes_through_the_strict_helper():
+    """No module writes JSON text of its own: ``json.dump``/``json.dumps`` appear only in
+    ``lrsel/records.py`` (the helper), in fingerprints (hashed) and comparisons, never written."""
+    root = Path(__file__).resolve().parents[1]
+    hashed = {
+        "lrsel/runs.py",
+        "lrsel/agents/base.py",
+        "lrsel/reference/compute.py",
+        "lrsel/results.py",
+    }  # fmt: skip (results: compares parameter values)
+    for path in sorted((root / "lrsel").rglob("*.py")) + sorted((root / "scripts").glob("*.py")):
+        name = path.relative_to(root).as_posix()
+        text = path.read_text()
+        if name == "lrsel/records.py" or ("json.dump" not in text):
+            continue
+        assert name in hashed, f"{name} writes JSON without lrsel.records.write_json"
+
+
+def test_a_reference_record_is_written_strictly(tmp_path):
+    from lrsel.reference import store
+
+    path = store.save({"summary": {"optimum_return": math.nan}, "x": math.inf}, PEND, "v",
+                      tmp_path)  # fmt: skip
+    assert strict_load(path.read_text()) == {"summary": {"optimum_return": None}, "x": None}
