@@ -77,12 +77,15 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
         "`lrsel/steps.py`). Repetition counts are in each row. A thesis number counts as "
         "reproduced when it lies in our mean ± 1.96 standard errors.",
         "",
-        "The actor-critic agents are not on main yet, so every measurement that needs VAC "
-        "(ϑ*, the VAC-learned policy; BFGS along VAC/NAC updates; LSTD-Q gradients for ASP "
-        "and the critic's V for H₂) is **pending**: the script runs it once `vac-lstd` is "
-        "registered. Measured here: HMDP and H₂ at ϑ = 0 with a fixed Gaussian policy "
-        "(σ = 1, 10×10 RBFs of Table 4-2, 100 parameters), ASP on the n = 5 quadratic, and "
-        "the scalar linear-quadratic problem of F6.",
+        "The actor-critic agents are not on main yet. What needs a *learning* VAC is "
+        "**pending** and runs once `vac-lstd` is registered: ϑ* (the VAC-learned policy, so "
+        "every ϑ* row) and BFGS along VAC/NAC updates (C5.6, C5.7). Measured here, all at "
+        "ϑ = 0 with a fixed Gaussian policy (σ = 1, the 10×10 RBFs of Table 4-2, 100 "
+        "parameters): HMDP; H₂ with Monte-Carlo values and with the critic's V; one-trial "
+        "gradients of VAC's critic (LSTD-Q(λ) over [φ_c; ψ], λ = 0.6, A₀ = 10⁻³I, F = Φ/N: "
+        "the thesis' `NonUpdateVAC`, built in the script from `lrsel.critics.LstdQCritic`); "
+        "ASP on those gradients; ASP on the n = 5 quadratic; and the scalar "
+        "linear-quadratic problem of F6.",
         "",
         "## Table 5-1 (HMDP) and the H₂ experiment, ϑ = 0",
         "",
@@ -115,25 +118,30 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
         "'printed' discounts the new term, z ← γ(z + ψ); 'Kakade' uses z ← γz + ψ).",
         "",
     ]
-    lmx = pr["eig"]["lam_max"]
+    lmx, lab = pr["eig"]["lam_max"], pr["eig"]["lam_absmax"]
     c51 = _within(-23, lmx[0], lmx[1], n)
+    c51b = _within(-23, lab[0], lab[1], n)
     cv = abs(lmx[1] / lmx[0]) if lmx[0] else float("inf")
+    cvb = abs(lab[1] / lab[0]) if lab[0] else float("inf")
+    c53 = pr["eig"]["negative_definite"] < 0.1 and max(cv, cvb) > 1
     spread = pr["grad"]["to_mean_std_deg"]
     lines += [
         "| claim | thesis | measured | verdict |",
         "|---|---|---|---|",
-        f"| C5.1 HMDP mean largest eigenvalue at ϑ = 0 | −23 | {lmx[0]:.3g} (95 % CI "
-        f"{_ci(lmx[0], lmx[1], n)[0]:.3g} .. {_ci(lmx[0], lmx[1], n)[1]:.3g}) | "
-        f"{'reproduced' if c51 else 'differs'} |",
+        f"| C5.1 HMDP mean largest eigenvalue at ϑ = 0 | −23 | algebraic λ_max {lmx[0]:.3g} "
+        f"(95 % CI {_ci(lmx[0], lmx[1], n)[0]:.3g} .. {_ci(lmx[0], lmx[1], n)[1]:.3g}); "
+        f"largest magnitude {lab[0]:.3g} ({_ci(lab[0], lab[1], n)[0]:.3g} .. "
+        f"{_ci(lab[0], lab[1], n)[1]:.3g}) | algebraic: {'reproduced' if c51 else 'differs'}"
+        f"; by magnitude: {'reproduced' if c51b else 'differs'} |",
         star_row(res, "hmdp_star", "C5.1 at ϑ*", -22),
         f"| C5.2 HMDP gradient spread at ϑ = 0 | 86 | {spread:.1f}° (to the mean), "
         f"{pr['grad']['pairwise_std_deg']:.1f}° (pairwise) | "
         f"{'reproduced (within 15 %)' if abs(spread - 86) <= 0.15 * 86 else 'differs'} |",
         f'| C5.3 HMDP not negative definite; λ_max has "extremely high variance" | '
         f"qualitative | negative definite in {pr['eig']['negative_definite']:.0%}; "
-        f"std/|mean| of λ_max = {cv:.2g} | "
-        f"{'reproduced' if pr['eig']['negative_definite'] < 0.1 and cv > 1 else 'differs'} "
-        "(rule: < 10 % negative definite and std/|mean| > 1) |",
+        f"std/|mean| = {cv:.2g} (algebraic λ_max), {cvb:.2g} (λ_absmax, which changes "
+        f"sign) | {'reproduced' if c53 else 'differs'} (rule: < 10 % negative definite and "
+        "std/|mean| > 1 in either reading) |",
         f"| C5.4 HMDP's gradient spread ≫ VAC's 2.7° and NAC's 13.3° | ordering | "
         f"{spread:.1f}° vs the thesis' 2.7° / 13.3° (our VAC/NAC spreads pending) | "
         f"{'reproduced against the thesis values' if spread > 3 * 13.3 else 'differs'} |",
@@ -172,7 +180,7 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
     n2 = h2["trials"]
     cv2 = abs(ab[1] / ab[0])
     lines += [
-        f'| C5.5 H₂ at ϑ = 0: λ_absmax −412, smallest ≈ 0, very bad condition, "very '
+        f'| C5.5 H₂ at ϑ = 0, Monte-Carlo values: λ_absmax −412, smallest ≈ 0, "very '
         f'stable" | −412; ≈ 0 | λ_absmax {ms(ab)} (CV {cv2:.1%}); |λ|_min '
         f"{h2['abs_min'][0]:.2g}; median cond {h2['cond_median']:.2g}; negative definite "
         f"in {h2['negative_definite']:.0%} | "
