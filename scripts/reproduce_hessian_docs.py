@@ -143,7 +143,7 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
         f"sign) | {'reproduced' if c53 else 'differs'} (rule: < 10 % negative definite and "
         "std/|mean| > 1 in either reading) |",
         f"| C5.4 HMDP's gradient spread ≫ VAC's 2.7° and NAC's 13.3° | ordering | "
-        f"{spread:.1f}° vs the thesis' 2.7° / 13.3° (our VAC/NAC spreads pending) | "
+        f"{spread:.1f}° vs the thesis' 2.7° / 13.3° | "
         f"{'reproduced against the thesis values' if spread > 3 * 13.3 else 'differs'} |",
     ]
     if "vac_grad" in res:
@@ -209,10 +209,12 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
         "",
         f"H₂: {n2} trials of {h2['steps']} steps (3 s; the thesis used one 4 s trial — the "
         "task's time limit is 3 s) at ϑ = 0 with rewards + 150 (5-16; the lowest shifted "
-        f"reward seen was {h2['min_shifted_reward']:.1f} > 0). Deviation: Ṽ(s_k) is the "
-        "Monte-Carlo return of the shifted rewards from s_k, rescaled to an infinite "
-        "horizon (G_k/(1 − γ^{T−k})), not the θ-part of VAC's LSTD-Q critic, which is not on "
-        "main. H₂ = (1/k) Σ Ṽ ∂²ln π keeps the 1/σ² of (5-15) (σ = 1, so it equals (5-18)).",
+        f"reward seen was {h2['min_shifted_reward']:.1f} > 0). The critic row follows 5-1-3: "
+        "Ṽ(s_k) = max(θ_kᵀφ_c(s_k), 0) of the LSTD-Q critic learning the shifted rewards in "
+        "the same trial (5-17). The Monte-Carlo row uses instead the return of the shifted "
+        "rewards from s_k rescaled to an infinite horizon, G_k/(1 − γ^{T−k}). H₂ = "
+        "(1/k) Σ Ṽ ∂²ln π keeps the 1/σ² of (5-15) (σ = 1, so it equals (5-18)). C4.17 and "
+        "C5.9 use one-trial LSTD-Q estimates at ϑ = 0 (fresh critic per trial).",
         "",
         f"## ASP on the n = 5 quadratic (C5.8), median [IQR] of max|λ − 1| over "
         f"{asp['seeds']} seeds",
@@ -359,8 +361,10 @@ def write_free_md(free: dict, path: Path, cmd: str, args) -> None:
             lines.append(f"- rep {r}: final {fin:.0f}; at the end {what}")
     lines += [
         "",
-        f"Repetitions used: q=auto {args.auto_reps}, model auto {args.model_reps} (seed 0; "
-        "~20 CPU-minutes for the whole script on the shared 2-core machine). Fewer "
-        "repetitions than the tuned baseline's 20, so the CIs are wider.",
+        f"Repetitions used: q=auto {args.auto_reps} × 200 trials, model auto "
+        f"{args.model_reps} × 200 trials (seed 0, repetitions 0 … n−1), a budget chosen for "
+        "the shared 2-core machine: fewer repetitions than the tuned baseline's 20, so the "
+        "CIs are wider and a 'yes' means only that the difference is not resolved at this "
+        "count.",
     ]
     atomic_write_text(path, "\n".join(lines) + "\n")
