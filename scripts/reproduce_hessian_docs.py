@@ -252,14 +252,14 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
     te, he = lq["true_eigs"], lq["h2_eigs"]
     lines += [
         "",
-        f"Eigenvalues of ∇²J/K: {te[0]:.3g}, {te[1]:.3g} (negative definite: an optimum "
-        f"direction exists); of H₂/K: {he[0]:.3g}, {he[1]:.3g} — with negative rewards H₂ is "
+        f"Eigenvalues of ∇²J/K: {te[0]:.3g}, {te[1]:.3g} (negative definite at this ϑ"
+        f"); of H₂/K: {he[0]:.3g}, {he[1]:.3g} — with negative rewards H₂ is "
         "positive semidefinite, the opposite sign (hence the thesis' +150 shift); Gauss–Newton "
         "is rank 1 and positive semidefinite, so neither approximation is the Hessian here.",
         "",
         "BFGS with exact gradients and exact line searches recovers a quadratic's Hessian "
-        "after n steps (tests/test_hessians.py). With noisy gradients and short steps it "
-        "keeps changing:",
+        "after n steps (tests/test_hessians.py). On y = ½xᵀIx with H₀ = I — the true Hessian, "
+        "so every change is caused by gradient noise — 50 updates along steps of 5 % of x:",
         "",
         "| gradient noise | eigenvalues after 50 updates (true: all 1) | mean change, first 10 "
         "| last 10 |",
