@@ -51,6 +51,18 @@ def asp_row(res: dict) -> str:
     )
 
 
+def h2_star_row(res: dict) -> str:
+    if "h2_star" not in res:
+        return "| C5.5 H₂ at ϑ* (not in the thesis) | | pending | |"
+    h = res["h2_star"]
+    ab = h["lam_absmax"]
+    return (
+        f"| H₂ at ϑ* with Monte-Carlo values (not in the thesis; {h['trials']} trials) | | "
+        f"λ_absmax {ab[0]:.3g} ± {ab[1]:.3g}; median cond {h['cond_median']:.2g}; α = "
+        f"1/|λ_absmax| = {h['eig_step'][0]:.3g} ± {h['eig_step'][1]:.2g} | |"
+    )
+
+
 def star_row(res: dict, key: str, claim: str, value: float) -> str:
     """The ϑ* row of C5.1, or 'pending' while no VAC-learned ϑ* exists."""
     if key not in res:
@@ -77,9 +89,16 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
         "`lrsel/steps.py`). Repetition counts are in each row. A thesis number counts as "
         "reproduced when it lies in our mean ± 1.96 standard errors.",
         "",
-        "The actor-critic agents are not on main yet. What needs a *learning* VAC is "
-        "**pending** and runs once `vac-lstd` is registered: ϑ* (the VAC-learned policy, so "
-        "every ϑ* row) and BFGS along VAC/NAC updates (C5.6, C5.7). Measured here, all at "
+        (
+            "ϑ* is the policy of one `vac-lstd` repetition (seed 0) after 200 trials with its "
+            'tuned parameters (the thesis\' "optimal policy vector learned with regular VAC"). '
+            "Still **pending**: BFGS along VAC/NAC updates (C5.6, C5.7) and ASP at ϑ*. "
+            if "hmdp_star" in res
+            else "The actor-critic agents are not on main yet. What needs a *learning* VAC "
+            "is **pending** and runs once `vac-lstd` is registered: ϑ* (the VAC-learned "
+            "policy, so every ϑ* row) and BFGS along VAC/NAC updates (C5.6, C5.7). "
+        )
+        + "Measured at "
         "ϑ = 0 with a fixed Gaussian policy (σ = 1, the 10×10 RBFs of Table 4-2, 100 "
         "parameters): HMDP; H₂ with Monte-Carlo values and with the critic's V; one-trial "
         "gradients of VAC's critic (LSTD-Q(λ) over [φ_c; ψ], λ = 0.6, A₀ = 10⁻³I, F = Φ/N: "
@@ -187,6 +206,7 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
         f"{'reproduced' if _within(-412, ab[0], ab[1], n2) else 'differs in size'}"
         f"{'; stable (CV < 10 %)' if cv2 < 0.1 else ''}"
         f"{'; badly conditioned (cond > 10⁶)' if h2['cond_median'] > 1e6 else ''} |",
+        h2_star_row(res),
         f"| F2/F7 eigenvalue step from H₂, α = 1/|λ_absmax| | ≈ 1/412 = 2.4·10⁻³ | "
         f"{ms(h2['eig_step'])} | (VAC use pending) |",
         "| C5.6 BFGS largest eigenvalues (Table 5-2) | −6.43·10³ ± 9.89·10⁴ … | pending "
