@@ -369,8 +369,13 @@ def tail_stats(run_dir: Path) -> dict | None:
     tail = max(1, int(round(0.1 * ret.shape[1])))
     per = ret[:, -tail:].mean(1)
     mean, lo, hi = mean_ci(per[:, None])
-    return {"final": float(mean[0]), "ci": [float(lo[0]), float(hi[0])],
-            "reps": int(ret.shape[0]), "per_rep": per.tolist()}  # fmt: skip
+    out = {"final": float(mean[0]), "ci": [float(lo[0]), float(hi[0])],
+           "reps": int(ret.shape[0]), "per_rep": per.tolist()}  # fmt: skip
+    if (run_dir / "summary.json").is_file():
+        summary = json.loads((run_dir / "summary.json").read_text())
+        out["t90"] = summary.get("interaction_s_to_90pct")
+        out["success"] = summary.get("final_success_rate")
+    return out
 
 
 def main(argv=None) -> int:

@@ -356,6 +356,19 @@ def write_free_md(free: dict, path: Path, cmd: str, args) -> None:
             "registered on this branch (or not yet wired to `lrsel.agents.second_order`); the "
             "script runs it and tuned VAC once it is | | | | |"
         )
+    lines += [
+        "",
+        "Learning speed and success (90 % of the learning done after … s of interaction; "
+        "success = |θ| < 0.1 rad over the last 0.5 s, final 10 % of trials):",
+        "",
+        "| run | 90 % after | success |",
+        "|---|---|---|",
+        "| q = 0.5, K = 30, W = [1, 0.1, 1] (tuned, vgbp.md) | 45 s | 23 % |",
+        "| q = 10⁻³ (vgbp.md) | 6 s (nothing learned) | 0 % |",
+    ]
+    for name, st in (("q=auto", qa), ("model_k=auto model_scaling=auto", ma)):
+        if st is not None and st.get("t90") is not None:
+            lines.append(f"| {name} | {st['t90']:.0f} s | {st['success']:.0%} |")
     lines += ["", "## q=auto: what it did", ""]
     hist = free.get("q_auto_history") or []
     if qa is not None:
