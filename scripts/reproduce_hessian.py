@@ -32,7 +32,7 @@ import numpy as np
 
 from lrsel.agents import agent_class
 from lrsel.agents.base import Agent
-from lrsel.agents.registry import AGENTS, _load_all
+from lrsel.agents.registry import AGENTS, _load_all, register
 from lrsel.analysis import mean_ci, read_repetitions
 from lrsel.critics import LstdQCritic
 from lrsel.experiment import RunConfig, run_experiment, run_repetition
@@ -147,8 +147,6 @@ def lq_problem() -> dict:
 class FixedGaussian(Agent):
     """A Gaussian policy that does not learn; records ψ, φ and r of every step."""
 
-    name = "fixed-gaussian"
-
     def __init__(self, task, policy: GaussianPolicy, rng, offset: float = 0.0) -> None:
         super().__init__(task, {}, rng)
         self.policy, self.offset = policy, offset
@@ -215,7 +213,8 @@ def gradient_estimates(theta, trials: int, seed: int, offset=0.0, h2=False) -> l
     spec = load_spec(PEND)
     agent = FixedGaussianLstdq(spec, pendulum_policy(theta), np.random.default_rng(seed),
                                offset, h2)  # fmt: skip
-    run_repetition(RunConfig(PEND, "fixed-gaussian", {}, trials=trials, seed=seed), 0,
+    _register_fixed()
+    run_repetition(RunConfig(PEND, "fixed-gaussian-lstdq", {}, trials=trials, seed=seed), 0,
                    agent=agent)  # fmt: skip
     return agent.estimates
 
@@ -264,6 +263,16 @@ def asp_pendulum(iterations: int, chi: float = 0.1, theta=0.0) -> dict:
             "change_at_end": changes[-1] if changes else None}  # fmt: skip
 
 
+def _register_fixed() -> None:
+    """Register the script's fixed-policy agents (the experiment loop looks agents up by
+    name); only inside this process."""
+    _load_all()
+    for name, cls in (("fixed-gaussian", FixedGaussian), ("fixed-gaussian-lstdq",
+                                                          FixedGaussianLstdq)):  # fmt: skip
+        if name not in AGENTS:
+            register(name, tags=("baseline",))(cls)
+
+
 def pendulum_policy(theta) -> GaussianPolicy:
     f = RbfGrid([-math.pi, -25.0], [math.pi, 25.0], [10, 10])  # Table 4-2
     return GaussianPolicy(f, 1, 1.0, theta0=theta)
@@ -272,6 +281,7 @@ def pendulum_policy(theta) -> GaussianPolicy:
 def rollouts(trials: int, seed: int, theta=0.0, offset: float = 0.0) -> list[dict]:
     spec = load_spec(PEND)
     agent = FixedGaussian(spec, pendulum_policy(theta), np.random.default_rng(seed), offset)
+    _register_fixed()
     config = RunConfig(PEND, "fixed-gaussian", {}, trials=trials, seed=seed)
     run_repetition(config, 0, agent=agent)
     return agent.trials
