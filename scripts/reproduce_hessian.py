@@ -421,6 +421,8 @@ def main(argv=None) -> int:
                                  lambda: asp_pendulum(args.asp_iterations))  # fmt: skip
         theta_star = vac_theta_star(out)
         if theta_star is not None:
+            summary = json.loads((out / "vac-lstd_theta-star" / "summary.json").read_text())
+            res["theta_star_return"] = summary["final_return"]
             n_h, n_2 = args.hmdp_trials, args.h2_trials
             res["hmdp_star"] = stored(
                 out / f"hmdp_pendulum_star_{n_h}.json", lambda: hmdp_pendulum(n_h, theta_star)
