@@ -91,7 +91,8 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
         "",
         (
             "ϑ* is the policy of one `vac-lstd` repetition (seed 0) after 200 trials with its "
-            'tuned parameters (the thesis\' "optimal policy vector learned with regular VAC"). '
+            'tuned parameters (the thesis\' "optimal policy vector learned with regular VAC"; '
+            f"its final return {res.get('theta_star_return', float('nan')):.0f}). "
             "Still **pending**: BFGS along VAC/NAC updates (C5.6, C5.7) and ASP at ϑ*. "
             if "hmdp_star" in res
             else "The actor-critic agents are not on main yet. What needs a *learning* VAC "
