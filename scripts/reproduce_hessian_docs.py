@@ -70,11 +70,16 @@ def star_row(res: dict, key: str, claim: str, value: float) -> str:
     e = res[key]["printed"]["eig"]
     m, sd, n = e["lam_max"][0], e["lam_max"][1], e["n"]
     lo, hi = _ci(m, sd, n)
+    mb, sdb = e["lam_absmax"]
+    lob, hib = _ci(mb, sdb, n)
     ok = "reproduced" if lo <= value <= hi else "differs"
+    okb = "reproduced" if lob <= value <= hib else "differs"
     return (
-        f"| {claim} | {value} | {m:.3g} (95 % CI {lo:.3g} .. {hi:.3g}); negative definite in "
-        f"{e['negative_definite']:.0%}; gradient spread "
-        f"{res[key]['printed']['grad']['to_mean_std_deg']:.1f}° | {ok} |"
+        f"| {claim} ({n} one-trial estimates) | {value} | algebraic λ_max {m:.3g} (95 % CI "
+        f"{lo:.3g} .. {hi:.3g}); largest magnitude {mb:.3g} ± {sdb:.3g} ({lob:.3g} .. "
+        f"{hib:.3g}); negative definite in {e['negative_definite']:.0%}; gradient spread "
+        f"{res[key]['printed']['grad']['to_mean_std_deg']:.1f}° | algebraic: {ok}; by "
+        f"magnitude: {okb} |"
     )
 
 
@@ -100,7 +105,7 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
             "policy, so every ϑ* row) and BFGS along VAC/NAC updates (C5.6, C5.7). "
         )
         + "Measured at "
-        "ϑ = 0 with a fixed Gaussian policy (σ = 1, the 10×10 RBFs of Table 4-2, 100 "
+        "ϑ = 0 (and at ϑ* where a row says so) with a fixed Gaussian policy (σ = 1, the 10×10 RBFs of Table 4-2, 100 "
         "parameters): HMDP; H₂ with Monte-Carlo values and with the critic's V; one-trial "
         "gradients of VAC's critic (LSTD-Q(λ) over [φ_c; ψ], λ = 0.6, A₀ = 10⁻³I, F = Φ/N: "
         "the thesis' `NonUpdateVAC`, built in the script from `lrsel.critics.LstdQCritic`); "
