@@ -105,7 +105,8 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
             "policy, so every ϑ* row) and BFGS along VAC/NAC updates (C5.6, C5.7). "
         )
         + "Measured at "
-        "ϑ = 0 (and at ϑ* where a row says so) with a fixed Gaussian policy (σ = 1, the 10×10 RBFs of Table 4-2, 100 "
+        "ϑ = 0 (and at ϑ* where a row says so) with a fixed Gaussian policy (σ = 1, the "
+        "10×10 RBFs of Table 4-2, 100 "
         "parameters): HMDP; H₂ with Monte-Carlo values and with the critic's V; one-trial "
         "gradients of VAC's critic (LSTD-Q(λ) over [φ_c; ψ], λ = 0.6, A₀ = 10⁻³I, F = Φ/N: "
         "the thesis' `NonUpdateVAC`, built in the script from `lrsel.critics.LstdQCritic`); "
