@@ -51,6 +51,18 @@ def asp_row(res: dict) -> str:
     )
 
 
+def h2_star_row(res: dict) -> str:
+    if "h2_star" not in res:
+        return "| C5.5 H₂ at ϑ* (not in the thesis) | | pending | |"
+    h = res["h2_star"]
+    ab = h["lam_absmax"]
+    return (
+        f"| H₂ at ϑ* with Monte-Carlo values (not in the thesis; {h['trials']} trials) | | "
+        f"λ_absmax {ab[0]:.3g} ± {ab[1]:.3g}; median cond {h['cond_median']:.2g}; α = "
+        f"1/|λ_absmax| = {h['eig_step'][0]:.3g} ± {h['eig_step'][1]:.2g} | |"
+    )
+
+
 def star_row(res: dict, key: str, claim: str, value: float) -> str:
     """The ϑ* row of C5.1, or 'pending' while no VAC-learned ϑ* exists."""
     if key not in res:
@@ -58,11 +70,16 @@ def star_row(res: dict, key: str, claim: str, value: float) -> str:
     e = res[key]["printed"]["eig"]
     m, sd, n = e["lam_max"][0], e["lam_max"][1], e["n"]
     lo, hi = _ci(m, sd, n)
+    mb, sdb = e["lam_absmax"]
+    lob, hib = _ci(mb, sdb, n)
     ok = "reproduced" if lo <= value <= hi else "differs"
+    okb = "reproduced" if lob <= value <= hib else "differs"
     return (
-        f"| {claim} | {value} | {m:.3g} (95 % CI {lo:.3g} .. {hi:.3g}); negative definite in "
-        f"{e['negative_definite']:.0%}; gradient spread "
-        f"{res[key]['printed']['grad']['to_mean_std_deg']:.1f}° | {ok} |"
+        f"| {claim} ({n} one-trial estimates) | {value} | algebraic λ_max {m:.3g} (95 % CI "
+        f"{lo:.3g} .. {hi:.3g}); largest magnitude {mb:.3g} ± {sdb:.3g} ({lob:.3g} .. "
+        f"{hib:.3g}); negative definite in {e['negative_definite']:.0%}; gradient spread "
+        f"{res[key]['printed']['grad']['to_mean_std_deg']:.1f}° | algebraic: {ok}; by "
+        f"magnitude: {okb} |"
     )
 
 
@@ -77,12 +94,24 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
         "`lrsel/steps.py`). Repetition counts are in each row. A thesis number counts as "
         "reproduced when it lies in our mean ± 1.96 standard errors.",
         "",
-        "The actor-critic agents are not on main yet, so every measurement that needs VAC "
-        "(ϑ*, the VAC-learned policy; BFGS along VAC/NAC updates; LSTD-Q gradients for ASP "
-        "and the critic's V for H₂) is **pending**: the script runs it once `vac-lstd` is "
-        "registered. Measured here: HMDP and H₂ at ϑ = 0 with a fixed Gaussian policy "
-        "(σ = 1, 10×10 RBFs of Table 4-2, 100 parameters), ASP on the n = 5 quadratic, and "
-        "the scalar linear-quadratic problem of F6.",
+        (
+            "ϑ* is the policy of one `vac-lstd` repetition (seed 0) after 200 trials with its "
+            'tuned parameters (the thesis\' "optimal policy vector learned with regular VAC"; '
+            f"its final return {res.get('theta_star_return', float('nan')):.0f}). "
+            "Still **pending**: BFGS along VAC/NAC updates (C5.6, C5.7) and ASP at ϑ*. "
+            if "hmdp_star" in res
+            else "The actor-critic agents are not on main yet. What needs a *learning* VAC "
+            "is **pending** and runs once `vac-lstd` is registered: ϑ* (the VAC-learned "
+            "policy, so every ϑ* row) and BFGS along VAC/NAC updates (C5.6, C5.7). "
+        )
+        + "Measured at "
+        "ϑ = 0 (and at ϑ* where a row says so) with a fixed Gaussian policy (σ = 1, the "
+        "10×10 RBFs of Table 4-2, 100 "
+        "parameters): HMDP; H₂ with Monte-Carlo values and with the critic's V; one-trial "
+        "gradients of VAC's critic (LSTD-Q(λ) over [φ_c; ψ], λ = 0.6, A₀ = 10⁻³I, F = Φ/N: "
+        "the thesis' `NonUpdateVAC`, built in the script from `lrsel.critics.LstdQCritic`); "
+        "ASP on those gradients; ASP on the n = 5 quadratic; and the scalar "
+        "linear-quadratic problem of F6.",
         "",
         "## Table 5-1 (HMDP) and the H₂ experiment, ϑ = 0",
         "",
@@ -115,27 +144,32 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
         "'printed' discounts the new term, z ← γ(z + ψ); 'Kakade' uses z ← γz + ψ).",
         "",
     ]
-    lmx = pr["eig"]["lam_max"]
+    lmx, lab = pr["eig"]["lam_max"], pr["eig"]["lam_absmax"]
     c51 = _within(-23, lmx[0], lmx[1], n)
+    c51b = _within(-23, lab[0], lab[1], n)
     cv = abs(lmx[1] / lmx[0]) if lmx[0] else float("inf")
+    cvb = abs(lab[1] / lab[0]) if lab[0] else float("inf")
+    c53 = pr["eig"]["negative_definite"] < 0.1 and max(cv, cvb) > 1
     spread = pr["grad"]["to_mean_std_deg"]
     lines += [
         "| claim | thesis | measured | verdict |",
         "|---|---|---|---|",
-        f"| C5.1 HMDP mean largest eigenvalue at ϑ = 0 | −23 | {lmx[0]:.3g} (95 % CI "
-        f"{_ci(lmx[0], lmx[1], n)[0]:.3g} .. {_ci(lmx[0], lmx[1], n)[1]:.3g}) | "
-        f"{'reproduced' if c51 else 'differs'} |",
+        f"| C5.1 HMDP mean largest eigenvalue at ϑ = 0 | −23 | algebraic λ_max {lmx[0]:.3g} "
+        f"(95 % CI {_ci(lmx[0], lmx[1], n)[0]:.3g} .. {_ci(lmx[0], lmx[1], n)[1]:.3g}); "
+        f"largest magnitude {lab[0]:.3g} ({_ci(lab[0], lab[1], n)[0]:.3g} .. "
+        f"{_ci(lab[0], lab[1], n)[1]:.3g}) | algebraic: {'reproduced' if c51 else 'differs'}"
+        f"; by magnitude: {'reproduced' if c51b else 'differs'} |",
         star_row(res, "hmdp_star", "C5.1 at ϑ*", -22),
         f"| C5.2 HMDP gradient spread at ϑ = 0 | 86 | {spread:.1f}° (to the mean), "
         f"{pr['grad']['pairwise_std_deg']:.1f}° (pairwise) | "
         f"{'reproduced (within 15 %)' if abs(spread - 86) <= 0.15 * 86 else 'differs'} |",
         f'| C5.3 HMDP not negative definite; λ_max has "extremely high variance" | '
         f"qualitative | negative definite in {pr['eig']['negative_definite']:.0%}; "
-        f"std/|mean| of λ_max = {cv:.2g} | "
-        f"{'reproduced' if pr['eig']['negative_definite'] < 0.1 and cv > 1 else 'differs'} "
-        "(rule: < 10 % negative definite and std/|mean| > 1) |",
+        f"std/|mean| = {cv:.2g} (algebraic λ_max), {cvb:.2g} (λ_absmax, which changes "
+        f"sign) | {'reproduced' if c53 else 'differs'} (rule: < 10 % negative definite and "
+        "std/|mean| > 1 in either reading) |",
         f"| C5.4 HMDP's gradient spread ≫ VAC's 2.7° and NAC's 13.3° | ordering | "
-        f"{spread:.1f}° vs the thesis' 2.7° / 13.3° (our VAC/NAC spreads pending) | "
+        f"{spread:.1f}° vs the thesis' 2.7° / 13.3° | "
         f"{'reproduced against the thesis values' if spread > 3 * 13.3 else 'differs'} |",
     ]
     if "vac_grad" in res:
@@ -172,13 +206,14 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
     n2 = h2["trials"]
     cv2 = abs(ab[1] / ab[0])
     lines += [
-        f'| C5.5 H₂ at ϑ = 0: λ_absmax −412, smallest ≈ 0, very bad condition, "very '
+        f'| C5.5 H₂ at ϑ = 0, Monte-Carlo values: λ_absmax −412, smallest ≈ 0, "very '
         f'stable" | −412; ≈ 0 | λ_absmax {ms(ab)} (CV {cv2:.1%}); |λ|_min '
         f"{h2['abs_min'][0]:.2g}; median cond {h2['cond_median']:.2g}; negative definite "
         f"in {h2['negative_definite']:.0%} | "
         f"{'reproduced' if _within(-412, ab[0], ab[1], n2) else 'differs in size'}"
         f"{'; stable (CV < 10 %)' if cv2 < 0.1 else ''}"
         f"{'; badly conditioned (cond > 10⁶)' if h2['cond_median'] > 1e6 else ''} |",
+        h2_star_row(res),
         f"| F2/F7 eigenvalue step from H₂, α = 1/|λ_absmax| | ≈ 1/412 = 2.4·10⁻³ | "
         f"{ms(h2['eig_step'])} | (VAC use pending) |",
         "| C5.6 BFGS largest eigenvalues (Table 5-2) | −6.43·10³ ± 9.89·10⁴ … | pending "
@@ -201,10 +236,12 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
         "",
         f"H₂: {n2} trials of {h2['steps']} steps (3 s; the thesis used one 4 s trial — the "
         "task's time limit is 3 s) at ϑ = 0 with rewards + 150 (5-16; the lowest shifted "
-        f"reward seen was {h2['min_shifted_reward']:.1f} > 0). Deviation: Ṽ(s_k) is the "
-        "Monte-Carlo return of the shifted rewards from s_k, rescaled to an infinite "
-        "horizon (G_k/(1 − γ^{T−k})), not the θ-part of VAC's LSTD-Q critic, which is not on "
-        "main. H₂ = (1/k) Σ Ṽ ∂²ln π keeps the 1/σ² of (5-15) (σ = 1, so it equals (5-18)).",
+        f"reward seen was {h2['min_shifted_reward']:.1f} > 0). The critic row follows 5-1-3: "
+        "Ṽ(s_k) = max(θ_kᵀφ_c(s_k), 0) of the LSTD-Q critic learning the shifted rewards in "
+        "the same trial (5-17). The Monte-Carlo row uses instead the return of the shifted "
+        "rewards from s_k rescaled to an infinite horizon, G_k/(1 − γ^{T−k}). H₂ = "
+        "(1/k) Σ Ṽ ∂²ln π keeps the 1/σ² of (5-15) (σ = 1, so it equals (5-18)). C4.17 and "
+        "C5.9 use one-trial LSTD-Q estimates at ϑ = 0 (fresh critic per trial).",
         "",
         f"## ASP on the n = 5 quadratic (C5.8), median [IQR] of max|λ − 1| over "
         f"{asp['seeds']} seeds",
@@ -242,14 +279,14 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
     te, he = lq["true_eigs"], lq["h2_eigs"]
     lines += [
         "",
-        f"Eigenvalues of ∇²J/K: {te[0]:.3g}, {te[1]:.3g} (negative definite: an optimum "
-        f"direction exists); of H₂/K: {he[0]:.3g}, {he[1]:.3g} — with negative rewards H₂ is "
+        f"Eigenvalues of ∇²J/K: {te[0]:.3g}, {te[1]:.3g} (negative definite at this ϑ"
+        f"); of H₂/K: {he[0]:.3g}, {he[1]:.3g} — with negative rewards H₂ is "
         "positive semidefinite, the opposite sign (hence the thesis' +150 shift); Gauss–Newton "
         "is rank 1 and positive semidefinite, so neither approximation is the Hessian here.",
         "",
         "BFGS with exact gradients and exact line searches recovers a quadratic's Hessian "
-        "after n steps (tests/test_hessians.py). With noisy gradients and short steps it "
-        "keeps changing:",
+        "after n steps (tests/test_hessians.py). On y = ½xᵀIx with H₀ = I — the true Hessian, "
+        "so every change is caused by gradient noise — 50 updates along steps of 5 % of x:",
         "",
         "| gradient noise | eigenvalues after 50 updates (true: all 1) | mean change, first 10 "
         "| last 10 |",
@@ -326,6 +363,19 @@ def write_free_md(free: dict, path: Path, cmd: str, args) -> None:
             "registered on this branch (or not yet wired to `lrsel.agents.second_order`); the "
             "script runs it and tuned VAC once it is | | | | |"
         )
+    lines += [
+        "",
+        "Learning speed and success (90 % of the learning done after … s of interaction; "
+        "success = |θ| < 0.1 rad over the last 0.5 s, final 10 % of trials):",
+        "",
+        "| run | 90 % after | success |",
+        "|---|---|---|",
+        "| q = 0.5, K = 30, W = [1, 0.1, 1] (tuned, vgbp.md) | 45 s | 23 % |",
+        "| q = 10⁻³ (vgbp.md) | 6 s (nothing learned) | 0 % |",
+    ]
+    for name, st in (("q=auto", qa), ("model_k=auto model_scaling=auto", ma)):
+        if st is not None and st.get("t90") is not None:
+            lines.append(f"| {name} | {st['t90']:.0f} s | {st['success']:.0%} |")
     lines += ["", "## q=auto: what it did", ""]
     hist = free.get("q_auto_history") or []
     if qa is not None:
@@ -351,8 +401,10 @@ def write_free_md(free: dict, path: Path, cmd: str, args) -> None:
             lines.append(f"- rep {r}: final {fin:.0f}; at the end {what}")
     lines += [
         "",
-        f"Repetitions used: q=auto {args.auto_reps}, model auto {args.model_reps} (seed 0; "
-        "~20 CPU-minutes for the whole script on the shared 2-core machine). Fewer "
-        "repetitions than the tuned baseline's 20, so the CIs are wider.",
+        f"Repetitions used: q=auto {args.auto_reps} × 200 trials, model auto "
+        f"{args.model_reps} × 200 trials (seed 0, repetitions 0 … n−1), a budget chosen for "
+        "the shared 2-core machine: fewer repetitions than the tuned baseline's 20, so the "
+        "CIs are wider and a 'yes' means only that the difference is not resolved at this "
+        "count.",
     ]
     atomic_write_text(path, "\n".join(lines) + "\n")
