@@ -51,6 +51,7 @@ from typing import Any
 
 import numpy as np
 
+from lrsel.agents.acting import PredictedNoisyActing
 from lrsel.agents.base import Agent
 from lrsel.agents.groups import (
     exploration_params,
@@ -64,14 +65,13 @@ from lrsel.agents.params import Choice, Float
 from lrsel.agents.registry import register
 from lrsel.critics import LlrCritic
 from lrsel.llr import LocalLinearModel
-from lrsel.predictor import ModelPredictor, predictor_steps
 from lrsel.rewards import angle_periods
 
 __all__ = ["Mlac"]
 
 
 @register("mlac", tags=("actor-critic", "model-learning", "ch6"))
-class Mlac(Agent):
+class Mlac(PredictedNoisyActing, Agent):
     """MLAC: LLR actor, LLR critic and LLR process model, actor ascent through the model."""
 
     params = {
@@ -119,21 +119,8 @@ class Mlac(Agent):
         )  # fmt: skip
         self.actor_updates = 0
         """Cumulative number of actor updates (one per learning step)."""
-        self._step = 0
         self._policy_state = self._policy_action = None
-        self.predictor = self._applied = None
-        if p["predictor"] == "model":
-            self.predictor = self._make_predictor({})
-
-    def _make_predictor(self, effects) -> ModelPredictor:
-        return ModelPredictor(
-            self.model.predict, predictor_steps(self.p, effects), self.task.action_dim,
-            self.low, self.high,
-        )  # fmt: skip
-
-    def bind_variant(self, effects) -> None:
-        if self.predictor is not None:
-            self.predictor = self._make_predictor(effects)
+        self.init_acting()
 
     @classmethod
     def memory_bytes(cls, task, params) -> dict[str, float]:
@@ -150,30 +137,17 @@ class Mlac(Agent):
     def greedy_action(self, s: np.ndarray) -> np.ndarray:
         return self._policy(s)
 
-    def begin_trial(self, s0: np.ndarray) -> None:
-        self._step = 0
-        if self.predictor is not None:
-            self.predictor.reset()
-
     def act(self, s: np.ndarray) -> np.ndarray:
-        if self.predictor is not None:
-            s = self.predictor.predict(s)
+        s = self.perceived(s)
         a = self._policy(s)
         self._policy_state, self._policy_action = s, a
-        self.last_greedy_action = a
-        self._step += 1
-        if not (self.greedy or (self._step - 1) % self.p["explore_every"] != 0):
-            noise = self.rng.normal(0.0, self.p["sigma"], self.task.action_dim)
-            a = np.clip(a + noise, self.low, self.high)
-        if self.predictor is not None:
-            self._applied = self.predictor.send(a)
-        return a
+        return self.sent(a)
 
     # -- learning ---------------------------------------------------------------------
     def observe(self, s, a, r, s_next, terminal) -> None:
         if self.greedy:
             return
-        a = np.clip(self._applied if self.predictor is not None else a, self.low, self.high)
+        a = np.clip(self.applied(a), self.low, self.high)
         u = self._policy_action if self._policy_state is s else self._policy(s)
         beta_s, beta_a, beta_b, fit = self.model.local(s, u)
         if self.p["value_gradient_at"] == "next":

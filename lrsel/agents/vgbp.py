@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from lrsel.agents.acting import PredictedNoisyActing
 from lrsel.agents.auto import AUTO_Q_PARAMS, make_auto_prior
 from lrsel.agents.base import Agent
 from lrsel.agents.groups import (
@@ -52,7 +53,6 @@ from lrsel.agents.params import Choice, Float, Int
 from lrsel.agents.registry import register
 from lrsel.agents.value_gradient import first_order_action, next_state_action
 from lrsel.critics import LlrCritic, LstdCritic, TdCritic
-from lrsel.predictor import ModelPredictor, predictor_steps
 from lrsel.rewards import QuadraticReward, angle_periods
 
 COMMON_PARAMS = {
@@ -67,7 +67,7 @@ COMMON_PARAMS = {
 }
 
 
-class VgbpAgent(Agent):
+class VgbpAgent(PredictedNoisyActing, Agent):
     """VGBP with a critic chosen by the subclass (see the module docstring)."""
 
     def __init__(self, task, params: dict[str, Any], rng: np.random.Generator) -> None:
@@ -80,23 +80,10 @@ class VgbpAgent(Agent):
         self.model = make_process_model(task, self.p)
         self.critic = self.make_critic()
         self._query_action = 0.5 * (self.low + self.high)
-        self._step = 0
         # the model fit of the state last acted in; the redundancy rule of the model's memory
         # scores the transition from that state with it instead of searching again
         self._fit_state = self._fit = None
-        self.predictor = self._applied = None
-        if self.p["predictor"] == "model":
-            self.predictor = ModelPredictor(
-                self.model.predict, predictor_steps(self.p, {}), task.action_dim,
-                self.low, self.high,
-            )  # fmt: skip
-
-    def bind_variant(self, effects) -> None:
-        if self.predictor is not None:
-            self.predictor = ModelPredictor(
-                self.model.predict, predictor_steps(self.p, effects), self.task.action_dim,
-                self.low, self.high,
-            )  # fmt: skip
+        self.init_acting()
 
     def make_critic(self):
         raise NotImplementedError
@@ -117,33 +104,18 @@ class VgbpAgent(Agent):
     def greedy_action(self, s: np.ndarray) -> np.ndarray:
         return self._greedy(s)[0]
 
-    def begin_trial(self, s0: np.ndarray) -> None:
-        self._step = 0
-        if self.predictor is not None:
-            self.predictor.reset()
-
     def act(self, s: np.ndarray) -> np.ndarray:
-        if self.predictor is not None:
-            s = self.predictor.predict(s)
+        s = self.perceived(s)
         a, self._fit = self._greedy(s)
         self._fit_state = s
-        self.last_greedy_action = a
-        self._step += 1
-        if not (self.greedy or (self._step - 1) % self.p["explore_every"] != 0):
-            noise = self.rng.normal(0.0, self.p["sigma"], self.task.action_dim)
-            a = np.clip(a + noise, self.low, self.high)
-        if self.predictor is not None:
-            self._applied = self.predictor.send(a)
-        return a
+        return self.sent(a)
 
     # -- learning ---------------------------------------------------------------------
     def observe(self, s, a, r, s_next, terminal) -> None:
         if self.greedy:
             return
         self.critic.observe(s, r, s_next, terminal)
-        if self.predictor is not None:
-            a = self._applied  # what moved s to s_next (sent d steps ago)
-        self.model.add(s, a, s_next, self._fit if self._fit_state is s else None)
+        self.model.add(s, self.applied(a), s_next, self._fit if self._fit_state is s else None)
 
     def end_trial(self) -> None:
         if not self.greedy:
