@@ -17,6 +17,7 @@ machine for VGBP-LSTD with the defaults below (18 points × 5 repetitions × 60 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import shutil
 from pathlib import Path
@@ -66,6 +67,16 @@ def agent_sweep(agent: str, reps: int, trials: int, seed: int) -> Sweep:
     return Sweep(
         PEND, (agent,), grid=grid, design="one-at-a-time", reps=reps, trials=trials, seed=seed
     )
+
+
+def trial_seconds(root: Path, efforts: list[dict]) -> float:
+    """Sum of the ``wall_s`` of every trial of every repetition of the sweeps."""
+    total = 0.0
+    for e in efforts:
+        for path in Path(e["sweep"]).glob("*/*/rep-[0-9][0-9][0-9].csv"):
+            with open(path) as f:
+                total += sum(float(row["wall_s"]) for row in csv.DictReader(f))
+    return total
 
 
 def findings(efforts: list[dict]) -> list[str]:
@@ -123,6 +134,12 @@ def document(md: Path, done: dict[str, Sweep], missing: list[str], skipped: dict
             f"{a}: " + ", ".join(SYMBOLS.get(k, k) for k in s.keys) for a, s in done.items()
         )
         + ".",
+        "",
+    ]
+    lines += [
+        f"Cost: the trials took {trial_seconds(md.parent, efforts) / 60:.1f} min in all "
+        "(sum of the trials' wall times, `wall_s`, over every repetition; on the shared "
+        "2-core machine, with other work running).",
         "",
     ]
     if missing:
