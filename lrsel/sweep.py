@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from lrsel.agents import agent_class
+from lrsel.agents.base import Agent
 from lrsel.agents.params import Param
 from lrsel.errors import UserError
 from lrsel.experiment import RunConfig
@@ -226,8 +227,8 @@ def _check_shape(sweep: Sweep) -> None:
         raise UserError("--random cannot be combined with --one-at-a-time")
     if sweep.eval_every < 0 or sweep.eval_trials < 0:
         raise UserError("--eval-every and --eval-trials must be at least 0")
-    if (sweep.eval_every > 0) != (sweep.eval_trials > 0):
-        raise UserError("--eval-every and --eval-trials go together (both at least 1)")
+    if sweep.eval_every > 0 and sweep.eval_trials < 1:
+        raise UserError("--eval-every needs --eval-trials of at least 1")
 
 
 def _declared(agent: str, key: str) -> Param:
@@ -342,11 +343,11 @@ def point_folder(out: Path, agent: str, variant: str, values: Mapping[str, Any])
 
 def _run_config(sweep: Sweep, agent: str, params: dict, variant: str) -> RunConfig:
     extra = {}
-    if sweep.eval_every:
+    if sweep.eval_trials:
         names = {f.name for f in dataclasses.fields(RunConfig)}
         if not {"eval_every", "eval_trials"} <= names:
             raise UserError(
-                "--eval-every needs greedy evaluation in the run loop, which this lrsel "
+                "--eval-trials needs greedy evaluation in the run loop, which this lrsel "
                 "version does not have yet"
             )
         extra = {"eval_every": sweep.eval_every, "eval_trials": sweep.eval_trials}
@@ -368,6 +369,8 @@ def plan(sweep: Sweep, out: Path) -> list[Point]:
     points: dict[Path, Point] = {}
     for agent in sweep.agents:
         cls = agent_class(agent)
+        if sweep.eval_trials and cls.greedy_action is Agent.greedy_action:
+            raise UserError(f"agent {agent} has no greedy action to evaluate; drop --eval-*")
         base = cls.resolve_params(spec, sweep.overrides)
         axes = axes_for(sweep, agent, spec)
         for values in _assignments(sweep, axes, base):

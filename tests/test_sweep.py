@@ -185,6 +185,7 @@ BAD = [
     (["--grid", "q=1", "--address", "x:1"], "--address needs --backend ray"),
     (["--grid", "q=1", "--backend", "slurm"], "unknown backend 'slurm'; accepted: local, ray"),
     (["--grid", "q=1", "--reps", "0"], "--reps must be at least 1"),
+    (["--grid", "q=1", "--eval-every", "5"], "--eval-every needs --eval-trials of at least 1"),
     (["--grid", "q=1", "--variant", "nosuch"], "unknown variant of pendulum-swingup 'nosuch'"),
     (["--grid", "q=1", "--variant", "friction=-1"], "friction"),
 ]
@@ -199,6 +200,17 @@ def test_bad_input_is_one_line_exit_2_and_nothing_started(tmp_path, capsys, extr
     assert code == 2
     assert len(err) == 1 and message in err[0], err
     assert "Traceback" not in err[0]
+    assert not out.exists()
+
+
+def test_greedy_evaluation_of_an_agent_without_a_greedy_action_is_refused(tmp_path, capsys):
+    out = tmp_path / "s"
+    code = main(["sweep", PEND, "--agent", "random", "--eval-trials", "2", "--quiet",
+                 "--out", str(out)])  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and err == [
+        "lrsel sweep: error: agent random has no greedy action to evaluate; drop --eval-*"
+    ]
     assert not out.exists()
 
 
