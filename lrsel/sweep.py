@@ -530,7 +530,7 @@ def sweep_columns(keys: Sequence[str]) -> list[str]:
 
 def _final_normalised(point: Point, summary: dict) -> tuple[Any, Any]:
     """95 % CI of the final normalised score over the point's finished repetitions."""
-    if "final_normalised_score" not in summary or len(summary["repetitions"]) < 2:
+    if summary.get("final_normalised_score") is None or len(summary["repetitions"]) < 2:
         return "", ""
     from lrsel.analysis import mean_ci, read_repetitions
     from lrsel.experiment import normalised_returns

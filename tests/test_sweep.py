@@ -295,12 +295,13 @@ def test_plot_takes_a_sweep_folder_as_its_points(tmp_path, capsys):
     fig = tmp_path / "fig.png"
     assert main(["plot", str(out), "--out", str(fig)]) == 0
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    from lrsel.cli import _expand_sweeps
+    from lrsel.sweep import sweep_folders
 
-    assert _expand_sweeps([str(out)]) == (
-        [str(out / "random" / "default"), str(out / "random@friction" / "default")],
-        ["random", "random@friction"],
-    )
+    assert sweep_folders(out) == [
+        (out / "random" / "default", "random"),
+        (out / "random@friction" / "default", "random@friction"),
+    ]
+    assert sweep_folders(tmp_path) is None
 
 
 def test_a_folder_of_another_sweep_is_refused(tmp_path, capsys):
