@@ -498,3 +498,49 @@ def test_sensitivity_of_a_folder_that_is_no_sweep_is_one_line(tmp_path, capsys):
     code = main(["sensitivity", str(tmp_path)])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "is not a sweep folder" in err[0]
+
+
+# -- greedy evaluation in a sweep -----------------------------------------------------------
+LEARNING = ("trial", "return", "discounted_return", "steps", "terminated", "success")
+
+
+def _has_greedy_evaluation() -> bool:
+    import dataclasses
+
+    from lrsel.experiment import RunConfig
+
+    return "eval_trials" in {f.name for f in dataclasses.fields(RunConfig)}
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(
+    not _has_greedy_evaluation(), reason="greedy evaluation lands with the results branch"
+)
+def test_a_sweep_with_greedy_evaluation_fills_the_greedy_columns_and_keeps_the_curves(tmp_path):
+    grid = {"lam": ["0", "0.6"]}
+    plain = Sweep(PEND, ("vgbp-lstd",), grid=grid, reps=2, trials=3, seed=4)
+    greedy = Sweep(PEND, ("vgbp-lstd",), grid=grid, reps=2, trials=3, seed=4, eval_every=2,
+                   eval_trials=2)  # fmt: skip
+    run_sweep(plain, tmp_path / "plain", backend=InlineBackend(), progress=False)
+    result = run_sweep(greedy, tmp_path / "greedy", backend=InlineBackend(), progress=False)
+    for row in result.rows:
+        folder = tmp_path / "greedy" / row["folder"]
+        per_rep = []
+        for rep in range(2):
+            with open(folder / f"eval-{rep:03d}.csv") as f:
+                evals = list(csv.DictReader(f))
+            assert sorted({int(e["trial"]) for e in evals}) == [2, 3]  # after 2 and after 3
+            last = [float(e["return"]) for e in evals if e["trial"] == "3"]
+            assert len(last) == 2
+            per_rep.append(np.mean(last))
+        assert math.isclose(float(row["greedy_return"]), np.mean(per_rep))
+        assert row["greedy_normalised_score"] != ""
+        # evaluating greedily leaves the learning curves as they are
+        for rep in range(2):
+            with (
+                open(folder / f"rep-{rep:03d}.csv") as f,
+                open(tmp_path / "plain" / row["folder"] / f"rep-{rep:03d}.csv") as g,
+            ):
+                assert [[r[c] for c in LEARNING] for r in csv.DictReader(f)] == [
+                    [r[c] for c in LEARNING] for r in csv.DictReader(g)
+                ]
