@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from lrsel.agents import agent_class
+from lrsel.agents.base import Agent
 from lrsel.agents.params import Param
 from lrsel.errors import UserError
 from lrsel.experiment import RunConfig
@@ -226,8 +227,8 @@ def _check_shape(sweep: Sweep) -> None:
         raise UserError("--random cannot be combined with --one-at-a-time")
     if sweep.eval_every < 0 or sweep.eval_trials < 0:
         raise UserError("--eval-every and --eval-trials must be at least 0")
-    if (sweep.eval_every > 0) != (sweep.eval_trials > 0):
-        raise UserError("--eval-every and --eval-trials go together (both at least 1)")
+    if sweep.eval_every > 0 and sweep.eval_trials < 1:
+        raise UserError("--eval-every needs --eval-trials of at least 1")
 
 
 def _declared(agent: str, key: str) -> Param:
@@ -342,11 +343,11 @@ def point_folder(out: Path, agent: str, variant: str, values: Mapping[str, Any])
 
 def _run_config(sweep: Sweep, agent: str, params: dict, variant: str) -> RunConfig:
     extra = {}
-    if sweep.eval_every:
+    if sweep.eval_trials:
         names = {f.name for f in dataclasses.fields(RunConfig)}
         if not {"eval_every", "eval_trials"} <= names:
             raise UserError(
-                "--eval-every needs greedy evaluation in the run loop, which this lrsel "
+                "--eval-trials needs greedy evaluation in the run loop, which this lrsel "
                 "version does not have yet"
             )
         extra = {"eval_every": sweep.eval_every, "eval_trials": sweep.eval_trials}
@@ -368,6 +369,8 @@ def plan(sweep: Sweep, out: Path) -> list[Point]:
     points: dict[Path, Point] = {}
     for agent in sweep.agents:
         cls = agent_class(agent)
+        if sweep.eval_trials and cls.greedy_action is Agent.greedy_action:
+            raise UserError(f"agent {agent} has no greedy action to evaluate; drop --eval-*")
         base = cls.resolve_params(spec, sweep.overrides)
         axes = axes_for(sweep, agent, spec)
         for values in _assignments(sweep, axes, base):
@@ -587,24 +590,3 @@ def read_sweep_csv(path: Path) -> list[dict[str, str]]:
     """The rows of a ``sweep.csv``."""
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
-
-
-def sweep_folders(folder: Path) -> list[tuple[Path, str]] | None:
-    """The point folders of a sweep folder with a label each (``agent[@variant] k=v ...``),
-    in the order of its ``sweep.json``; ``None`` if ``folder`` is not a sweep folder. For
-    tools that take run folders (``lrsel plot``)."""
-    import json
-
-    path = Path(folder) / SWEEP_RECORD
-    if not path.is_file():
-        return None
-    try:
-        points = json.loads(path.read_text())["points"]
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise UserError(f"{path} is damaged ({exc})") from None
-    out = []
-    for p in points:
-        name = p["agent"] if p["variant"] == "nominal" else f"{p['agent']}@{p['variant']}"
-        label = " ".join([name, *(f"{k}={v}" for k, v in p["values"].items())])
-        out.append((Path(folder) / p["folder"], label))
-    return out
