@@ -588,7 +588,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="model/environment variant (default nominal); repeat to sweep several",
     )  # fmt: skip
     p.add_argument("--eval-every", type=int, help="greedy evaluation every N learning trials")
-    p.add_argument("--eval-trials", type=int, help="greedy trials per evaluation")
+    p.add_argument(
+        "--eval-trials", type=int,
+        help="greedy trials per evaluation, after learning and every --eval-every trials "
+        "(default 0: a sweep evaluates only when asked, unlike lrsel run)",
+    )  # fmt: skip
     p.add_argument(
         "--backend", default="local", help="local (processes, default) or ray (Ray tasks)"
     )
