@@ -53,6 +53,7 @@ from lrsel.agents.groups import make_rbf, rbf_features, rbf_params
 from lrsel.agents.params import Bool, Choice, Float
 from lrsel.agents.registry import register
 from lrsel.critics import LstdCritic, LstdQCritic, TdCritic, TdQCritic
+from lrsel.features.base import Features
 from lrsel.policies import GaussianPolicy
 
 __all__ = ["NacLstd", "NacTd", "Sac", "VacLstd", "VacTd", "gradient_arrays"]
@@ -87,10 +88,21 @@ class GaussianActorCritic(Agent):
     fast_value_map = True
     actor_updates = 0
 
-    def __init__(self, task, params: dict[str, Any], rng: np.random.Generator) -> None:
+    def __init__(
+        self,
+        task,
+        params: dict[str, Any],
+        rng: np.random.Generator,
+        features: Features | None = None,
+        critic_features: Features | None = None,
+    ) -> None:
+        """``features`` (actor φ_a) and ``critic_features`` (φ_c) replace the RBF grid of
+        the parameters (default: one grid for both, as the thesis); tests use them to run
+        the agent on systems with known optima."""
         super().__init__(task, params, rng)
         p = self.p
-        self.features = make_rbf(p)
+        self.features = make_rbf(p) if features is None else features
+        self.critic_features = self.features if critic_features is None else critic_features
         m, n = task.action_dim, self.features.n_features
         theta0 = 0.0
         if p["policy_init"] == "uniform":
@@ -151,8 +163,8 @@ class GaussianActorCritic(Agent):
         return self.policy.mean_on_grid(axes)
 
     def state_domain(self) -> tuple[np.ndarray, np.ndarray]:
-        grid = self.features.grid
-        return grid.low.copy(), grid.high.copy()
+        grid = getattr(self.critic_features, "grid", None)
+        return None if grid is None else (grid.low.copy(), grid.high.copy())
 
 
 @register("sac", tags=("actor-critic", "ch2", "ch4"))
@@ -172,8 +184,8 @@ class Sac(GaussianActorCritic):
     def make_critic(self):
         p, gamma = self.p, self.task.discount
         if p["critic"] == "lstd":
-            return LstdCritic(self.features, gamma, p["lam"], p["q"], cond_warn=None)
-        return TdCritic(self.features, p["alpha_c"], gamma, p["lam"])
+            return LstdCritic(self.critic_features, gamma, p["lam"], p["q"], cond_warn=None)
+        return TdCritic(self.critic_features, p["alpha_c"], gamma, p["lam"])
 
     def observe(self, s, a, r, s_next, terminal) -> None:
         if self.greedy:
@@ -193,8 +205,8 @@ class PolicyGradientActorCritic(GaussianActorCritic):
 
     step_kind = "vanilla"
 
-    def __init__(self, task, params: dict[str, Any], rng: np.random.Generator) -> None:
-        super().__init__(task, params, rng)
+    def __init__(self, task, params: dict[str, Any], rng: np.random.Generator, **blocks) -> None:
+        super().__init__(task, params, rng, **blocks)
         n_w = self.policy.n_params
         self.angle = AngleTest(self.p["angle_eps_deg"], n_w)
         eta_F = self.p.get("eta_F", 1.0)
@@ -241,7 +253,7 @@ class LstdQActorCritic(PolicyGradientActorCritic):
     def make_critic(self):
         p = self.p
         return LstdQCritic(
-            self.features, self.policy.n_params, self.task.discount, p["lam"], p["q"],
+            self.critic_features, self.policy.n_params, self.task.discount, p["lam"], p["q"],
             mode="per_step", cond_warn=None,
         )  # fmt: skip
 
@@ -250,7 +262,7 @@ class TdQActorCritic(PolicyGradientActorCritic):
     def make_critic(self):
         p = self.p
         return TdQCritic(
-            self.features, self.policy.n_params, p["alpha_c"], self.task.discount, p["lam"]
+            self.critic_features, self.policy.n_params, p["alpha_c"], self.task.discount, p["lam"]
         )
 
     def forget(self) -> None:
