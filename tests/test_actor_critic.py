@@ -12,6 +12,7 @@ import types
 import numpy as np
 import pytest
 import scipy.linalg as sla
+from threadpoolctl import threadpool_limits
 
 from lrsel.actors import AngleTest, FisherEstimate, actor_step, angle_deg
 from lrsel.agents import agent_class
@@ -185,12 +186,13 @@ def test_vac_and_nac_gradient_estimates_converge_to_the_bandit_gradients(
         vanilla = F @ natural  # = 2 (K M) row by row
         errs, steps = [], 0
         for target in samples:
-            while steps < target:
-                s = rng.uniform(mid - half, mid + half)
-                a = agent.act(s)
-                r = -float(np.sum((a - K @ agent.features(s)) ** 2))
-                agent.observe(s, a, r, s, True)
-                steps += 1
+            with threadpool_limits(limits=1):
+                while steps < target:
+                    s = rng.uniform(mid - half, mid + half)
+                    a = agent.act(s)
+                    r = -float(np.sum((a - K @ agent.features(s)) ** 2))
+                    agent.observe(s, a, r, s, True)
+                    steps += 1
             w = agent.critic.w
             if name == "vac-lstd":
                 d = agent.fisher.vanilla(w) - vanilla
@@ -228,30 +230,41 @@ def scalar_lqr_agent(name: str, overrides: dict):
     return cls(task, params, np.random.default_rng(0), features=actor, critic_features=critic)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "name,overrides",
     [
-        ("vac-lstd", {"alpha_a": 0.02, "lam": 0.6, "eta_c": 0.99, "eta_F": 0.9}),
-        ("nac-lstd", {"alpha_a": 0.01, "lam": 0.6, "eta_c": 0.99, "normalise": True}),
+        ("vac-lstd", {"alpha_a": 0.005, "lam": 0.6, "eta_c": 0.99, "eta_F": 0.9}),
+        ("nac-lstd", {"alpha_a": 0.002, "lam": 0.6, "eta_c": 0.99, "normalise": False}),
     ],
 )
 def test_vac_and_nac_converge_to_the_discounted_lqr_gain(name, overrides):
+    """x' = a x + b u, r = −(q x² + p u²), 20-step trials from x₀ ~ U(−1, 1), μ = ϑ₀ + ϑ₁x/2,
+    σ = 0.3: the Gaussian policy's Q differs from the deterministic one by a constant, so the
+    policy-gradient fixed point is the discounted LQR gain K* (scipy's DARE). With a constant
+    α_a the iterates keep fluctuating around it (about ±10 % here); their average over the
+    last 1000 of 1500 trials (Polyak–Ruppert) is within 5 % of K*, and ϑ₀ stays near 0.
+    NAC runs unnormalised (Algorithm 2.1): a normalised step α w/‖w‖ does not shrink near the
+    optimum, so it random-walks there."""
     agent = scalar_lqr_agent(name, {**overrides, "sigma": 0.3, "q": 1e-3})
     rng = np.random.default_rng(1)
     K_star = lqr_gain()
-    for _ in range(1500):
-        x = rng.uniform(-1.0, 1.0, 1)
-        agent.begin_trial(x)
-        for _ in range(20):
-            u = agent.act(x)
-            x2 = A_SYS * x + B_SYS * u
-            agent.observe(x, u, -float(Q_COST * x @ x + P_COST * u @ u), x2, False)
-            x = x2
-        agent.end_trial()
-    gain = -agent.policy.params[1] / 2.0
-    assert agent.actor_updates > 100
-    assert gain == pytest.approx(K_star, rel=0.05), (gain, K_star)
-    assert abs(agent.policy.params[0]) < 0.05 * K_star
+    gains, biases = [], []
+    with threadpool_limits(limits=1):
+        for _ in range(1500):
+            x = rng.uniform(-1.0, 1.0, 1)
+            agent.begin_trial(x)
+            for _ in range(20):
+                u = agent.act(x)
+                x2 = A_SYS * x + B_SYS * u
+                agent.observe(x, u, -float(Q_COST * x @ x + P_COST * u @ u), x2, False)
+                x = x2
+            agent.end_trial()
+            gains.append(-agent.policy.params[1] / 2.0)
+            biases.append(agent.policy.params[0])
+    assert agent.actor_updates > 10_000
+    assert np.mean(gains[500:]) == pytest.approx(K_star, rel=0.05), (np.mean(gains[500:]), K_star)
+    assert abs(np.mean(biases[500:])) < 0.05 * K_star
 
 
 # -- the agents learn the pendulum swing-up ----------------------------------------------

@@ -1,0 +1,704 @@
+"""Reproduce the actor-critic claims of thesis chapters 4 and 8: docs/results/actor-critic.md.
+
+Runs (continuable: every study is an lrsel run folder under --out; finished repetitions are
+kept and running the script again continues the others):
+  table 4-4 agents: vac-lstd, nac-lstd, vac-td, nac-td (unnormalised and normalised), and
+                    sac (TD and LSTD critics), vgbp-lstd for chapter 8;
+  Table 4-3:        VAC with η_F ∈ {0, 0.999, 1} and their tuned parameters (0.9 = vac);
+  divergence:       unnormalised NAC (α_a = 1e-6, 0.3; η_c = 0), unnormalised TD-NAC with
+                    η_c ∈ {0.5, 0.95};
+  Fig. 4-8:         one trial of VAC at ϑ = 0 without actor updates, n seeds, every gradient.
+
+    python scripts/reproduce_ac.py                # the budget run: see --reps/--trials
+    python scripts/reproduce_ac.py --full         # the thesis' 48 x 200 (20 for sweeps)
+    python scripts/reproduce_ac.py --report-only  # rewrite the document from the folders
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+import lrsel
+from lrsel.agents import Agent, agent_class
+from lrsel.analysis import read_repetitions
+from lrsel.experiment import RunConfig
+from lrsel.jobs import Job, JobRunner
+from lrsel.plotting import plot_runs
+from lrsel.runs import Run, write_summary
+from lrsel.spec import load_spec
+
+PEND = "pendulum-swingup"
+ROOT = Path(__file__).resolve().parent.parent
+ZERO_RETURN = -4934.8  # THESIS-AC 0.6
+PERIOD = 0.03
+
+
+@dataclass(frozen=True)
+class Study:
+    name: str
+    agent: str
+    trials: int
+    reps: int
+    overrides: dict = field(default_factory=dict)
+    save_agents: bool = False
+    variant: str = "nominal"
+
+
+def studies(a: argparse.Namespace) -> list[Study]:
+    R, T, SR, ST, DR, DT = a.reps, a.trials, a.sweep_reps, a.sweep_trials, a.div_reps, a.div_trials
+    norm_td = {"normalise": "true", "alpha_a": "0.02", "lam": "0.8", "eta_c": "0.95"}
+    unnorm = {"normalise": "false"}
+    out = [
+        Study("vac", "vac-lstd", T, R, {"record_gradients": "true"}, save_agents=True),
+        Study("nac", "nac-lstd", T, R, save_agents=True),
+        Study("vgbp-lstd", "vgbp-lstd", T, R, save_agents=True),
+        Study("sac-td", "sac", T, R, {"critic": "td"}, save_agents=True),
+        Study("sac-lstd", "sac", T, R, {"critic": "lstd"}, save_agents=True),
+        Study("vac-td", "vac-td", T, R, save_agents=True),
+        Study("nac-td", "nac-td", T, R, save_agents=True),
+        Study("nac-td-norm", "nac-td", T, R, norm_td, save_agents=True),
+        Study("gradients", "vac-lstd", 1, a.gradient_seeds,
+              {"actor_updates": "false", "record_gradients": "true"}, save_agents=True),
+        Study("nac-unnorm-a1e-6", "nac-lstd", DT, DR, {**unnorm, "alpha_a": "1e-6"}),
+        Study("nac-unnorm-a0.3", "nac-lstd", DT, DR, {**unnorm, "alpha_a": "0.3"}),
+        Study("nac-unnorm-etac0", "nac-lstd", DT, DR, {**unnorm, "alpha_a": "0.3", "eta_c": "0"}),
+        Study("nac-td-etac0.5", "nac-td", DT, DR, {"eta_c": "0.5"}, save_agents=True),
+        Study("nac-td-etac0.95", "nac-td", DT, DR, {"eta_c": "0.95"}, save_agents=True),
+    ]  # fmt: skip
+    table_4_3 = {"0": ("0.6", "0.99", "0.2"), "0.999": ("0.6", "0.99", "0.1"),
+                 "1": ("0.8", "0.90", "0.2")}  # fmt: skip
+    if a.full:
+        table_4_3 |= {"0.5": ("0.6", "0.99", "0.3"), "0.95": ("0.8", "0.99", "0.2")}
+    for eta, (lam, eta_c, alpha) in table_4_3.items():
+        over = {"eta_F": eta, "lam": lam, "eta_c": eta_c, "alpha_a": alpha}
+        out.append(Study(f"vac-etaF{eta}", "vac-lstd", ST, SR, over))
+    return out
+
+
+def run_study(s: Study, root: Path, workers: int) -> dict:
+    spec = load_spec(PEND)
+    params = agent_class(s.agent).resolve_params(spec, s.overrides)
+    config = RunConfig(PEND, s.agent, params, s.variant, s.trials, s.reps, seed=0)
+    run = Run(config, root / s.name, "learn-save-agent" if s.save_agents else "learn")
+    print(f"== {s.name}: {s.reps} x {s.trials} trials", flush=True)
+    outcome = JobRunner(workers, progress=False, desc=s.name).run(
+        [Job(run, rep) for rep in range(s.reps)]
+    )
+    if outcome.failures:
+        print(f"   {len(outcome.failures)} failed repetitions", flush=True)
+    return write_summary(run)
+
+
+# -- metrics (THESIS-AC 0.6) ------------------------------------------------------------
+def t_ci(x: np.ndarray) -> tuple[float, float, float]:
+    x = np.asarray(x, dtype=float)
+    m = float(x.mean())
+    if len(x) < 2:
+        return m, math.nan, math.nan
+    h = float(stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
+    return m, m - h, m + h
+
+
+def m1(curve: np.ndarray) -> tuple[int, int]:
+    """(90 % time, 95 % band time) in trials (1-based) of a mean curve."""
+    tail = max(1, int(round(0.1 * len(curve))))
+    final, first = curve[-tail:].mean(), curve[0]
+    reached = curve >= first + 0.9 * (final - first)
+    t90 = int(np.argmax(reached)) + 1 if reached.any() else len(curve)
+    outside = np.abs(curve - final) > 0.05 * abs(final - first)
+    band = int(np.nonzero(outside)[0].max()) + 2 if outside.any() else 1
+    return t90, min(band, len(curve))
+
+
+def per_rep_m1(ret: np.ndarray) -> np.ndarray:
+    return np.array([m1(r)[0] for r in ret], dtype=float)
+
+
+def m4(success: np.ndarray, hold: int = 5) -> np.ndarray:
+    """Per repetition, the first trial (1-based) from which success holds ``hold`` trials."""
+    out = []
+    for row in success:
+        run = np.convolve(row, np.ones(hold), "valid") >= hold
+        out.append(int(np.argmax(run)) + 1 if run.any() else np.nan)
+    return np.array(out, dtype=float)
+
+
+def m6(ret: np.ndarray, failed: int) -> float:
+    """Fraction of repetitions that diverged: 10 consecutive trials below the zero-action
+    return after the first fifth of the trials (THESIS-AC says after trial 50 of 200), or a
+    repetition that failed (a non-finite value)."""
+    start = max(1, ret.shape[1] // 4)
+    below = ret[:, start:] < ZERO_RETURN
+    k = min(10, below.shape[1])
+    div = [bool(k and (np.convolve(b, np.ones(k), "valid") >= k).any()) for b in below]
+    return (sum(div) + failed) / (len(div) + failed) if len(div) + failed else math.nan
+
+
+def greedy_rollout(agent: Agent, seed: int = 0) -> np.ndarray:
+    """True states s(1..T) of one greedy trial."""
+    env = lrsel.load(PEND, seed=seed)
+    agent.greedy = True
+    ts = env.reset()
+    s, states = ts.observation["state"], []
+    agent.begin_trial(s)
+    while not ts.last():
+        ts = env.step(agent.act(s))
+        s = ts.observation["state"]
+        states.append(env.task.last_state.copy())
+    return np.array(states)
+
+
+def swings(states: np.ndarray) -> tuple[float, float]:
+    """M5 (1 + reversals of ω beyond ±0.5 rad/s before |θ| < 0.3) and the time (s) of the
+    first |θ| < 0.3; NaN swings if the top is never reached."""
+    theta, omega = states[:, 0], states[:, 1]
+    top = np.nonzero(np.abs(theta) < 0.3)[0]
+    if not top.size:
+        return math.nan, math.nan
+    sign, rev = 0, 0
+    for w in omega[: top[0]]:
+        s = 1 if w > 0.5 else -1 if w < -0.5 else 0
+        if s and sign and s != sign:
+            rev += 1
+        sign = s or sign
+    return 1.0 + rev, (top[0] + 1) * PERIOD
+
+
+def angle_spread(G: np.ndarray) -> tuple[float, float]:
+    """M8: std (degrees) of each estimate's angle to the mean direction; std of all pairwise
+    angles."""
+    U = G / np.linalg.norm(G, axis=1, keepdims=True)
+    g = U.mean(axis=0)
+    g /= np.linalg.norm(g)
+    to_mean = np.degrees(np.arccos(np.clip(U @ g, -1, 1)))
+    C = np.clip(U @ U.T, -1, 1)
+    iu = np.triu_indices(len(U), 1)
+    pair = np.degrees(np.arccos(C[iu]))
+    return float(to_mean.std(ddof=1)), float(pair.std(ddof=1))
+
+
+def load_agents(folder: Path) -> list[Agent]:
+    return [Agent.load(p) for p in sorted(folder.glob("rep-*.agent"))]
+
+
+def measure(root: Path, s: Study) -> dict | None:
+    folder = root / s.name
+    if not (folder / "summary.json").is_file():
+        return None
+    summary = json.loads((folder / "summary.json").read_text())
+    done = summary.get("repetitions", [])
+    if not done:
+        return None
+    reps = read_repetitions(folder, done, s.trials)
+    ret, succ = reps["return"], reps["success"]
+    tail = max(1, int(round(0.1 * ret.shape[1])))
+    t90, band = m1(ret.mean(axis=0))
+    out = {
+        "name": s.name, "n": ret.shape[0], "trials": ret.shape[1], "ret": ret, "success": succ,
+        "final": t_ci(ret[:, -tail:].mean(axis=1)), "t90": t90, "band": band,
+        "m1_reps": per_rep_m1(ret), "m4": m4(succ),
+        "success_final": float(succ[:, -tail:].mean()),
+        "m6": m6(ret, len(summary.get("failed_repetitions", []))),
+        "first_top": (np.array([np.argmax(r) + 1 if r.any() else np.nan for r in
+                                reps["reached_top"]], dtype=float)
+                      if "reached_top" in reps else None),
+    }  # fmt: skip
+    agents = load_agents(folder) if s.save_agents else []
+    if agents:
+        out["updates_per_trial"] = np.array([a.actor_updates / s.trials for a in agents])
+    return out
+
+
+def greedy_metrics(root: Path, name: str) -> dict | None:
+    agents = load_agents(root / name)
+    if not agents:
+        return None
+    sw, t_top, rest = [], [], []
+    mu_at, frac_big = [], []
+    axes = [np.linspace(-np.pi, np.pi, 100), np.linspace(-25, 25, 100)]
+    for i, agent in enumerate(agents):
+        states = greedy_rollout(agent, seed=i)
+        n, t = swings(states)
+        sw.append(n)
+        t_top.append(t)
+        last = states[-int(0.5 / PERIOD) :]
+        rest.append((np.abs(last[:, 0]).mean(), np.abs(last[:, 1]).mean()))
+        if hasattr(agent, "policy"):
+            mu_at.append(float(agent.policy.mean(np.array([-np.pi, 4.0]))[0]))
+            frac_big.append(float((np.abs(agent.policy.mean_on_grid(axes)) > 3).mean()))
+    return {"swings": np.array(sw), "t_top": np.array(t_top), "rest": np.array(rest),
+            "mu_at": np.array(mu_at), "frac_big": np.array(frac_big)}  # fmt: skip
+
+
+def gradient_metrics(root: Path) -> dict | None:
+    agents = load_agents(root / "gradients")
+    if len(agents) < 6:
+        return None
+    logs = [a.gradients.arrays() for a in agents]
+    end_w = np.array([g["w"][g["updated"] == -1][-1] for g in logs])
+    end_fw = np.array([g["Fw"][g["updated"] == -1][-1] for g in logs])
+    within = logs[0]
+    tested = within["updated"] >= 0
+    return {
+        "n": len(agents),
+        "seeds6": (angle_spread(end_w[:6]), angle_spread(end_fw[:6])),
+        "seedsall": (angle_spread(end_w), angle_spread(end_fw)),
+        "within": (angle_spread(within["w"][tested]), angle_spread(within["Fw"][tested]))
+        if tested.sum() > 2
+        else None,
+    }
+
+
+# -- the document -----------------------------------------------------------------------
+def fmt_ci(c: tuple[float, float, float], digits: int = 0) -> str:
+    m, lo, hi = c
+    if math.isnan(lo):
+        return f"{m:.{digits}f}"
+    return f"{m:.{digits}f} ({lo:.{digits}f} .. {hi:.{digits}f})"
+
+
+def welch(a: np.ndarray, b: np.ndarray) -> float:
+    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+    if len(a) < 2 or len(b) < 2:
+        return math.nan
+    return float(stats.ttest_ind(a, b, equal_var=False).pvalue)
+
+
+def median_iqr(x: np.ndarray) -> str:
+    x = x[np.isfinite(x)]
+    if not x.size:
+        return "never"
+    q1, q2, q3 = np.percentile(x, [25, 50, 75])
+    return f"{q2:.0f} (IQR {q1:.0f}..{q3:.0f}; {x.size} reps)"
+
+
+def claims(m: dict, g: dict, gv: dict | None, grad: dict | None, cmd: str) -> list[tuple]:
+    rows: list[tuple] = []
+    NM = "not measurable"
+
+    def row(cid, claim, thesis, measured, verdict, study=""):
+        rows.append((cid, claim, thesis, measured, verdict, f"`{cmd}` → `{study}`" if study
+                     else f"`{cmd} --full`"))  # fmt: skip
+
+    v, n = m.get("vac"), m.get("nac")
+    gvac = g.get("vac")
+    if v:
+        if v["first_top"] is not None:
+            row(
+                "C4.1",
+                "VAC first reaches the top after ≈6 trials",
+                "≈6",
+                "first trial with |θ| ≤ 0.1: " + median_iqr(v["first_top"]),
+                "reproduced" if 3 <= np.nanmedian(v["first_top"]) <= 9 else "differs",
+                "vac",
+            )
+        else:
+            first_success = np.array([np.argmax(r) + 1 if r.any() else np.nan
+                                      for r in v["success"]], dtype=float)  # fmt: skip
+            row(
+                "C4.1",
+                "VAC first reaches the top after ≈6 trials",
+                "≈6",
+                "proxy, first trial with the success flag (|θ| < 0.1 over the last 0.5 s, "
+                "stricter than M3): " + median_iqr(first_success),
+                "not measurable here (needs the per-trial reached_top column); proxy shown",
+                "vac",
+            )
+        c = v["ret"].mean(axis=0)
+        drop = [t + 1 for t in range(5, min(12, len(c) - 1)) if c[t + 1] < c[t]]
+        row(
+            "C4.2",
+            "a kink after the first top (overshoot, swinging around)",
+            "trials 6–12",
+            f"mean curve drops after trials {drop or 'none'} (no CI test: {v['n']} reps)",
+            "reproduced (qualitative)" if drop else "differs",
+            "vac",
+        )
+        row("C4.3", "VAC has a steady swing-up from ≈17 trials", "≈17",
+            "M4 " + median_iqr(v["m4"]),
+            "reproduced" if np.isfinite(v["m4"]).any() and 8.5 <= np.nanmedian(v["m4"]) <= 25.5
+            else "differs", "vac")  # fmt: skip
+        row(
+            "C4.4",
+            "VAC converges after 40 trials (2 min)",
+            "40 trials",
+            f"M1: 90 % after {v['t90']} trials, 95 % band after {v['band']} trials",
+            "reproduced" if 20 <= v["t90"] <= 60 or 20 <= v["band"] <= 60 else "differs",
+            "vac",
+        )
+    if gvac:
+        t = gvac["t_top"]
+        rest = gvac["rest"]
+        row(
+            "C4.5",
+            "greedy swing-up takes ≈1 s, then rests at a slight angle",
+            "≈1 s",
+            f"first |θ| < 0.3 after {np.nanmedian(t):.2f} s (median of {len(t)}); last 0.5 s:"
+            f" mean |θ| {rest[:, 0].mean():.3f} rad, |ω| {rest[:, 1].mean():.3f} rad/s",
+            "reproduced" if 0.5 <= np.nanmedian(t) <= 1.5 else "differs",
+            "vac",
+        )
+        mu = gvac["mu_at"]
+        row(
+            "C4.7",
+            "the desired action exceeds the bounds, e.g. at [−π, 4]",
+            "|μ| > 3",
+            f"|μ([−π, 4])| > 3 in {int((np.abs(mu) > 3).sum())}/{len(mu)} reps (values "
+            f"{np.round(mu, 1).tolist()}); |μ| > 3 on {100 * gvac['frac_big'].mean():.0f} % "
+            "of the grid",
+            "reproduced" if (np.abs(mu) > 3).mean() > 0.5 else "differs",
+            "vac",
+        )
+        sw = gvac["swings"]
+        two = float(np.mean(sw == 2))
+        row(
+            "C4.8",
+            "VAC needs only two swings, always",
+            "2 swings",
+            f"greedy swings {np.unique(sw[np.isfinite(sw)], return_counts=True)[0].tolist()}"
+            f" with counts {np.unique(sw[np.isfinite(sw)], return_counts=True)[1].tolist()};"
+            f" {100 * two:.0f} % two",
+            "reproduced" if two >= 0.9 else "differs",
+            "vac",
+        )
+    if v:
+        tail = max(1, v["trials"] // 10)
+        lastfail = 1 - v["success_final"]
+        greedy_fail = float(np.mean(~np.isfinite(gvac["t_top"]))) if gvac else math.nan
+        row(
+            "C4.6",
+            "min-bound spikes are exploration-induced failed swing-ups",
+            "qualitative",
+            f"exploring failure rate (no success) over the last {tail} trials "
+            f"{100 * lastfail:.0f} %; greedy rollouts never reaching the top "
+            f"{100 * greedy_fail:.0f} %",
+            "reproduced" if lastfail > greedy_fail else "differs",
+            "vac",
+        )
+    if v and "updates_per_trial" in v:
+        u = v["updates_per_trial"]
+        row(
+            "C4.9",
+            "w converges in ≈2–5 steps; 20–50 actor updates per trial",
+            "20–50",
+            f"{u.mean():.1f} updates per trial (reps {u.min():.1f}..{u.max():.1f}); "
+            f"{100 / max(u.mean(), 1e-9):.1f} steps per update on average",
+            "reproduced" if 20 <= u.mean() <= 50 else "differs",
+            "vac",
+        )
+    eta = {k: m.get(f"vac-etaF{k}") for k in ("0", "0.999", "1")}
+    if v and all(eta.values()):
+        fast = max(v["t90"], eta["0"]["t90"])
+        slow = min(eta["0.999"]["t90"], eta["1"]["t90"])
+        row(
+            "C4.10",
+            "η_F ≤ 0.95 learns fastest (Table 4-3 parameters)",
+            "ordering",
+            "M1 (90 %, trials): "
+            + ", ".join(f"η_F={k}: {e['t90']}" for k, e in eta.items())
+            + f", η_F=0.9: {v['t90']} (only the first {eta['0']['trials']} trials of the sweep"
+            " studies)",
+            "reproduced" if fast < slow else "differs",
+            "vac-etaF*",
+        )
+        row(
+            "C4.11",
+            "η_F has a modest influence below 0.9",
+            "qualitative",
+            f"final return η_F=0: {fmt_ci(eta['0']['final'])}, η_F=0.9: {fmt_ci(v['final'])}",
+            "not measured: η_F = 0.5 is run with --full only; see C4.10",
+            "vac-etaF0",
+        )
+    row(
+        "C4.12",
+        "VAC on the setup needs ≈3 min; simulation learns in a third of the time",
+        "ratio ≈3",
+        "—",
+        NM + ": the setup runs are not in this budget (item 4)",
+    )
+    row(
+        "C4.13",
+        "on the setup stabilisation spans trials 40–60, no dip, lower final return",
+        "trials 40–60",
+        "—",
+        NM + ": setup runs not done",
+    )
+    d = {k: m.get(k) for k in ("nac-unnorm-a1e-6", "nac-unnorm-a0.3", "nac-unnorm-etac0")}
+    if all(d.values()):
+        row("C4.14", "unnormalised NAC diverges unless α_a ≈ 1e-6, which is very slow",
+            "α_a ≈ 1e-6",
+            f"M6 divergence α_a=0.3: {100 * d['nac-unnorm-a0.3']['m6']:.0f} %, α_a=1e-6: "
+            f"{100 * d['nac-unnorm-a1e-6']['m6']:.0f} %; final return α_a=1e-6 "
+            f"{fmt_ci(d['nac-unnorm-a1e-6']['final'])} (zero action {ZERO_RETURN})",
+            "reproduced" if d["nac-unnorm-a0.3"]["m6"] > 0 and d["nac-unnorm-a1e-6"]["m6"] == 0
+            else "differs", "nac-unnorm-a*")  # fmt: skip
+        row(
+            "C4.15",
+            "NAC with η_c = 0 still diverges",
+            "diverges",
+            f"M6 {100 * d['nac-unnorm-etac0']['m6']:.0f} %; final return "
+            f"{fmt_ci(d['nac-unnorm-etac0']['final'])}",
+            "reproduced" if d["nac-unnorm-etac0"]["m6"] > 0 else "differs",
+            "nac-unnorm-etac0",
+        )
+    td = {k: m.get(k) for k in ("nac-td", "nac-td-etac0.5", "nac-td-etac0.95")}
+    if all(td.values()):
+        row("C4.16", "unnormalised TD-NAC learns only with η_c = 0", "η_c = 0 works",
+            "final return / M6: " + "; ".join(
+                f"η_c={k.split('etac')[-1] if 'etac' in k else '0'}: {fmt_ci(e['final'])}"
+                f" / {100 * e['m6']:.0f} %" for k, e in td.items()),
+            "reproduced" if td["nac-td"]["m6"] == 0 and td["nac-td"]["final"][0] >
+            max(td["nac-td-etac0.5"]["final"][0], td["nac-td-etac0.95"]["final"][0])
+            else "differs", "nac-td*")  # fmt: skip
+    if grad:
+        (n6, v6), (na, va) = grad["seeds6"], grad["seedsall"]
+        row("C4.17", "gradient spread at ϑ = 0: natural 13.3°, vanilla 2.7°", "13.3° / 2.7°",
+            f"std of the angle to the mean direction (pairwise std): 6 seeds natural "
+            f"{n6[0]:.1f}° ({n6[1]:.1f}°), vanilla {v6[0]:.1f}° ({v6[1]:.1f}°); {grad['n']} "
+            f"seeds natural {na[0]:.1f}°, vanilla {va[0]:.1f}°"
+            + (f"; within one trial natural {grad['within'][0][0]:.1f}°, vanilla "
+               f"{grad['within'][1][0]:.1f}°" if grad["within"] else ""),
+            "reproduced" if na[0] >= 3 * va[0] and 6.65 <= na[0] <= 26.6 and 1.35 <= va[0]
+            <= 5.4 else ("ordering reproduced, values differ" if na[0] > va[0]
+                         else "differs"), "gradients")  # fmt: skip
+    nt, ntn = m.get("nac-td"), m.get("nac-td-norm")
+    if nt and ntn and n:
+        row("C4.18", "normalisation prevents divergence but slows learning", "qualitative",
+            f"TD-NAC M1 normalised {ntn['t90']} vs unnormalised {nt['t90']} trials; M6 "
+            f"{100 * ntn['m6']:.0f} % / {100 * nt['m6']:.0f} %; normalised NAC-LSTD M6 "
+            f"{100 * n['m6']:.0f} %",
+            "reproduced" if ntn["t90"] > nt["t90"] and ntn["m6"] == 0 and n["m6"] == 0
+            else "differs", "nac-td, nac-td-norm, nac")  # fmt: skip
+    vt = m.get("vac-td")
+    if v and vt and n and ntn:
+        p1 = welch(v["m1_reps"], vt["m1_reps"])
+        p2 = welch(n["m1_reps"], ntn["m1_reps"])
+        ok = v["t90"] < vt["t90"] and n["t90"] < ntn["t90"]
+        row(
+            "C4.19",
+            "LSTD critics learn faster than TD critics (VAC, normalised NAC)",
+            "ordering",
+            f"M1 VAC {v['t90']} vs TD-VAC {vt['t90']} (Welch p={p1:.2g} on per-rep M1); "
+            f"NAC {n['t90']} vs normalised TD-NAC {ntn['t90']} (p={p2:.2g}); final VAC "
+            f"{fmt_ci(v['final'])}, TD-VAC {fmt_ci(vt['final'])}",
+            "reproduced" if ok else "differs",
+            "vac, vac-td, nac, nac-td-norm",
+        )
+    if vt and nt and ntn:
+        ok = max(nt["final"][0], ntn["final"][0]) > vt["final"][0]
+        row(
+            "C4.20",
+            "with a TD critic the natural gradient is better (TD-NAC > TD-VAC)",
+            "ordering",
+            f"final TD-NAC {fmt_ci(nt['final'])}, normalised TD-NAC {fmt_ci(ntn['final'])}, "
+            f"TD-VAC {fmt_ci(vt['final'])}; M1 {nt['t90']}, {ntn['t90']}, {vt['t90']}",
+            "reproduced" if ok else "differs",
+            "nac-td, nac-td-norm, vac-td",
+        )
+    if v and n:
+        p = welch(v["ret"][:, -max(1, v["trials"] // 10):].mean(1),
+                  n["ret"][:, -max(1, n["trials"] // 10):].mean(1))  # fmt: skip
+        ok = v["final"][0] > n["final"][0] or v["t90"] < n["t90"]
+        row(
+            "C4.21",
+            "VAC outperforms NAC in simulation",
+            "ordering",
+            f"final VAC {fmt_ci(v['final'])} vs NAC {fmt_ci(n['final'])} (Welch p={p:.2g}); "
+            f"M1 {v['t90']} vs {n['t90']} trials",
+            "reproduced" if ok else "differs",
+            "vac, nac",
+        )
+    st, sl = m.get("sac-td"), m.get("sac-lstd")
+    if st and sl:
+        row("C4.22", "SAC learns faster with an LSTD critic than with TD", "ordering",
+            f"M1 LSTD {sl['t90']} vs TD {st['t90']} trials "
+            f"(p={welch(sl['m1_reps'], st['m1_reps']):.2g});"
+            f" final LSTD {fmt_ci(sl['final'])}, TD {fmt_ci(st['final'])}",
+            "reproduced" if sl["t90"] < st["t90"] or sl["final"][0] > st["final"][0]
+            else "differs", "sac-td, sac-lstd")  # fmt: skip
+    for cid, text in (
+        ("C4.23", "NAC on the setup fluctuates; not every run finds a swing-up"),
+        ("C4.24", "NAC suffers more from the setup than VAC"),
+        ("C4.25", "VAC and NAC are both much worse on the setup"),
+    ):
+        row(cid, text, "setup", "—", NM + ": setup runs not done (item 4)")
+    vg = m.get("vgbp-lstd")
+    if v and vg:
+        r4 = (
+            np.nanmedian(v["m4"]) / np.nanmedian(vg["m4"])
+            if (np.isfinite(v["m4"]).any() and np.isfinite(vg["m4"]).any())
+            else math.nan
+        )
+        r1 = v["t90"] / vg["t90"]
+        row("C8.1", "VAC and VGBP-LSTD converge at very similar speed", "ratio ≈ 1",
+            f"M1 VAC {v['t90']} vs VGBP-LSTD {vg['t90']} trials (ratio {r1:.2f}); M4 ratio "
+            f"{r4:.2f}",
+            "reproduced" if (2 / 3 <= r4 <= 1.5) or (2 / 3 <= r1 <= 1.5) else "differs",
+            "vac, vgbp-lstd")  # fmt: skip
+    if gvac and gv and v and vg:
+        tail_v = v["ret"][:, -max(1, v["trials"] // 10) :].ravel()
+        tail_g = vg["ret"][:, -max(1, vg["trials"] // 10) :].ravel()
+        lev = stats.levene(tail_v, tail_g).pvalue
+        row("C8.2", "VAC always needs 2 swings, VGBP 2 or 3; VAC's final variance is smaller",
+            "2 vs 2–3",
+            f"greedy swings VAC {gvac['swings'].tolist()}, VGBP {gv['swings'].tolist()}; "
+            f"variance of final returns VAC {tail_v.var():.3g} vs VGBP {tail_g.var():.3g} "
+            f"(Levene p={lev:.2g})",
+            "reproduced" if tail_v.var() < tail_g.var() and np.mean(gvac["swings"] == 2) >=
+            0.9 else "differs", "vac, vgbp-lstd")  # fmt: skip
+    for cid, text in (
+        ("C8.3", "VGBP on the setup converges in 30 trials, like in simulation"),
+        ("C8.4", "VAC is strongly affected by the setup, VGBP is not"),
+        ("C8.5", "on the setup both swing up in two swings, equal quality"),
+    ):
+        row(
+            cid,
+            text,
+            "setup",
+            "—",
+            NM + ": setup runs not done (C8.3: docs/results/mismatch.md has VGBP's)",
+        )
+    for cid, text in (
+        ("C8.6", "VAC: q ∈ [1e-4, 1e-2] has little influence"),
+        ("C8.7", "VAC: λ ∈ [0.6, 0.85] is safe"),
+        ("C8.8", "VAC: η_c close to 1 is best; [0.90, 0.99] varies slightly"),
+        ("C8.9", "VAC with random ϑ₀ also works, with higher variance"),
+        ("C8.10", "VAC: ε_angle = 1° works well"),
+        ("C8.11", "α_a is the VAC parameter that needs the most tuning"),
+    ):
+        row(
+            cid,
+            text,
+            "sweep",
+            "—",
+            "not measured: a parameter sweep beyond this budget "
+            "(e.g. `lrsel run pendulum-swingup --agent vac-lstd --set q=1e-4 --reps 20`)",
+        )
+    row(
+        "C8.12",
+        "VAC's θ₀ has little influence: replaced at the first critic update",
+        "property",
+        "LSTD-Q has no θ₀ input (θ = A⁻¹b from A₀ = qI, b₀ = 0): the claim holds"
+        " by construction; tests/test_critics.py::test_lstdq_equals_direct_least_squares_"
+        "solution checks θ = A⁻¹b",
+        "reproduced (by construction)",
+    )
+    rows.sort(key=lambda r: (r[0][:2], float(r[0][1:].split(".")[0]),
+                             int(r[0].split(".")[1])))  # fmt: skip
+    return rows
+
+
+def write_doc(root: Path, doc: Path, all_studies: list[Study], args) -> None:
+    m = {s.name: r for s in all_studies if (r := measure(root, s)) is not None}
+    g = {k: greedy_metrics(root, k) for k in ("vac", "vgbp-lstd") if k in m}
+    grad = gradient_metrics(root)
+    cmd = "python scripts/reproduce_ac.py" + (" --full" if args.full else "")
+    rows = claims(m, g, g.get("vgbp-lstd"), grad, cmd)
+    fig_dir = doc.parent / "figures"
+    curves = [k for k in ("vac", "nac", "vac-td", "nac-td", "nac-td-norm", "sac-td",
+                          "sac-lstd", "vgbp-lstd") if k in m]  # fmt: skip
+    fig = None
+    if curves:
+        fig = plot_runs(
+            [root / k for k in curves],
+            fig_dir / "ac_pendulum.png",
+            labels=curves,
+            title="pendulum swing-up: actor-critics and VGBP-LSTD",
+        )
+    lines = [
+        "# Actor-critic: our measurements beside the thesis' claims (chapters 4 and 8)",
+        "",
+        f"Generated by `{cmd}` (run folders under `{args.out}`). Every study is the pendulum "
+        "swing-up, nominal model, seed 0. **Repetitions and trials are far below the "
+        "thesis'** (48 × 200 in chapter 4, 20 in chapter 8) to fit about 20 CPU-minutes "
+        "on the shared 2-core machine: the counts used per study are in the last table; "
+        "`--full` runs the thesis' counts. Confidence intervals are 95 % t-intervals over "
+        "repetitions; with so few repetitions they are wide, and orderings without "
+        "non-overlapping intervals are tendencies.",
+        "",
+        "Metrics (THESIS-AC §0.6): M1 = first trial at which the mean curve has come 90 % "
+        "of the way from its first to its final value (final = mean of the last 10 % of "
+        "trials), and the 95 % band time; M2 = final return; M4 = first trial from which the"
+        " success flag (|θ| < 0.1 over the last 0.5 s) holds for 5 trials; M5 = greedy "
+        "swings; M6 = divergence (10 trials in a row below the zero-action return "
+        f"{ZERO_RETURN} after the first quarter of the trials, or a failed repetition); "
+        "M7 = actor updates per trial; M8 = angle spread.",
+        "",
+        "| claim | thesis | thesis value | measured | verdict | command → study |",
+        "|---|---|---|---|---|---|",
+    ]
+    for cid, claim, thesis, measured, verdict, how in rows:
+        lines.append(f"| {cid} | {claim} | {thesis} | {measured} | {verdict} | {how} |")
+    lines += ["", "## All studies", "",
+              "| study | agent, overrides | reps × trials | final return (95 % CI) | M1 90 % "
+              "/ band (trials) | M4 median | success (last 10 %) | M6 | updates/trial |",
+              "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for s in all_studies:
+        r = m.get(s.name)
+        if r is None:
+            lines.append(f"| `{s.name}` | {s.agent} {s.overrides} | not run | | | | | | |")
+            continue
+        upd = r.get("updates_per_trial")
+        m4s = r["m4"][np.isfinite(r["m4"])]
+        lines.append(
+            f"| `{s.name}` | {s.agent} {' '.join(f'{k}={v}' for k, v in s.overrides.items())}"
+            f" | {r['n']} × {r['trials']} | {fmt_ci(r['final'])} | {r['t90']} / {r['band']} | "
+            f"{np.median(m4s):.0f} ({m4s.size}/{r['n']})" if m4s.size else
+            f"| `{s.name}` | {s.agent} {' '.join(f'{k}={v}' for k, v in s.overrides.items())}"
+            f" | {r['n']} × {r['trials']} | {fmt_ci(r['final'])} | {r['t90']} / {r['band']} | "
+            "never"
+        )  # fmt: skip
+        lines[-1] += (f" | {100 * r['success_final']:.0f} % | {100 * r['m6']:.0f} % | "
+                      f"{'' if upd is None else f'{upd.mean():.1f}'} |")  # fmt: skip
+    if fig:
+        lines += ["", f"![learning curves]({fig.relative_to(doc.parent).as_posix()})", "",
+                  "Figure: mean return per trial (95 % band) of VAC, NAC (LSTD and TD "
+                  "critics), SAC and VGBP-LSTD on the pendulum, as Figures 4-9, 4-10 and 8-1 "
+                  "would have shown them (their curves are lost in the thesis text)."]  # fmt: skip
+    doc.parent.mkdir(parents=True, exist_ok=True)
+    tmp = doc.with_suffix(".tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    tmp.replace(doc)
+    print(f"wrote {doc}")
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--full", action="store_true", help="the thesis' counts (48 x 200; 20 x 200)")
+    p.add_argument("--reps", type=int, default=4)
+    p.add_argument("--trials", type=int, default=60)
+    p.add_argument("--sweep-reps", type=int, default=2)
+    p.add_argument("--sweep-trials", type=int, default=40)
+    p.add_argument("--div-reps", type=int, default=2)
+    p.add_argument("--div-trials", type=int, default=30)
+    p.add_argument("--gradient-seeds", type=int, default=30)
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--out", default="runs/reproduce_ac")
+    p.add_argument("--doc", default=str(ROOT / "docs/results/actor-critic.md"))
+    p.add_argument("--only", nargs="*", help="run only these studies")
+    p.add_argument("--report-only", action="store_true")
+    args = p.parse_args(argv)
+    if args.full:
+        args.reps, args.trials, args.sweep_reps, args.sweep_trials = 48, 200, 48, 200
+        args.div_reps, args.div_trials, args.gradient_seeds = 20, 200, 100
+    root = Path(args.out)
+    all_studies = studies(args)
+    if not args.report_only:
+        for s in all_studies:
+            if args.only and s.name not in args.only:
+                continue
+            run_study(s, root, args.workers)
+    write_doc(root, Path(args.doc), all_studies, args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
