@@ -32,7 +32,11 @@ Choices the thesis leaves open, documented here:
   estimate before the one used); after an update the re-solved w is the next reference;
 * a zero w (the first step) fails the test; no minimum number of steps between updates;
 * η_c of the TD versions forgets w and its trace only (``TdQCritic.forget``);
-* NAC's A₀ and ε_angle are VAC's (10⁻³ I, 1°); SAC's parameters are not in the thesis;
+* NAC's A₀ and ε_angle are VAC's (10⁻³ I, 1°);
+* SAC's parameters are not in the thesis. Ours on the pendulum (α_a = 0.005, α_c = 0.2,
+  λ = 0.95) come from 10 one-seed runs of 40–60 trials: with TD-VAC's α_a = 0.05 the policy
+  improves for ~10 trials and then drifts away (the step α δ ε φ is a random walk where the
+  mean saturates, with a size set by |δ|, which the slow TD critic keeps large);
 * with several action components the Fisher estimate is block-diagonal, one block per
   component (``lrsel.actors.FisherEstimate``);
 * eligibility traces are reset at the start of every trial, all else persists (the thesis'
@@ -173,11 +177,11 @@ class Sac(GaussianActorCritic):
 
     params = {
         **ACTOR_PARAMS,
-        "alpha_a": Float(0.05, "actor learning rate α_a", 0.0),
-        "lam": Float(0.85, "eligibility trace decay λ", 0.0, 1.0),
+        "alpha_a": Float(0.005, "actor learning rate α_a", 0.0),
+        "lam": Float(0.95, "eligibility trace decay λ", 0.0, 1.0),
         "critic": Choice("td", "V-critic: td (TD(λ), eq 2-42) or lstd (per-step LSTD(λ))",
                          ("td", "lstd")),
-        "alpha_c": Float(0.1, "critic learning rate α_c (critic=td)", 0.0, above=True),
+        "alpha_c": Float(0.2, "critic learning rate α_c (critic=td)", 0.0, above=True),
         "q": Float(1e-3, "A0 = q I (critic=lstd)", 0.0, above=True),
     }  # fmt: skip
 
