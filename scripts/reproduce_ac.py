@@ -285,8 +285,8 @@ def claims(m: dict, g: dict, gv: dict | None, grad: dict | None, cmd: str) -> li
     NM = "not measurable"
 
     def row(cid, claim, thesis, measured, verdict, study=""):
-        rows.append((cid, claim, thesis, measured, verdict, f"`{cmd}` → `{study}`" if study
-                     else f"`{cmd} --full`"))  # fmt: skip
+        how = f"`{cmd}` → `{study}`" if study else "—"
+        rows.append((cid, claim, thesis, measured, verdict, how))
 
     v, n = m.get("vac"), m.get("nac")
     gvac = g.get("vac")
@@ -566,22 +566,19 @@ def claims(m: dict, g: dict, gv: dict | None, grad: dict | None, cmd: str) -> li
             "—",
             NM + ": setup runs not done (C8.3: docs/results/mismatch.md has VGBP's)",
         )
-    for cid, text in (
-        ("C8.6", "VAC: q ∈ [1e-4, 1e-2] has little influence"),
-        ("C8.7", "VAC: λ ∈ [0.6, 0.85] is safe"),
-        ("C8.8", "VAC: η_c close to 1 is best; [0.90, 0.99] varies slightly"),
-        ("C8.9", "VAC with random ϑ₀ also works, with higher variance"),
-        ("C8.10", "VAC: ε_angle = 1° works well"),
-        ("C8.11", "α_a is the VAC parameter that needs the most tuning"),
+    for cid, text, key in (
+        ("C8.6", "VAC: q ∈ [1e-4, 1e-2] has little influence", "q=1e-4"),
+        ("C8.7", "VAC: λ ∈ [0.6, 0.85] is safe", "lam=0.85"),
+        ("C8.8", "VAC: η_c close to 1 is best; [0.90, 0.99] varies slightly", "eta_c=0.9"),
+        ("C8.9", "VAC with random ϑ₀ also works, with higher variance", "policy_init=uniform"),
+        ("C8.10", "VAC: ε_angle = 1° works well", "angle_eps_deg=5"),
+        ("C8.11", "α_a is the VAC parameter that needs the most tuning", "alpha_a=0.1"),
     ):
-        row(
-            cid,
-            text,
-            "sweep",
-            "—",
-            "not measured: a parameter sweep beyond this budget "
-            "(e.g. `lrsel run pendulum-swingup --agent vac-lstd --set q=1e-4 --reps 20`)",
+        measured = (
+            "not measured: a parameter sweep beyond this budget; one point: "
+            f"`lrsel run pendulum-swingup --agent vac-lstd --set {key} --reps 20 --trials 200`"
         )
+        row(cid, text, "sweep", "—", measured)
     row(
         "C8.12",
         "VAC's θ₀ has little influence: replaced at the first critic update",
@@ -635,29 +632,27 @@ def write_doc(root: Path, doc: Path, all_studies: list[Study], args) -> None:
         "| claim | thesis | thesis value | measured | verdict | command → study |",
         "|---|---|---|---|---|---|",
     ]
-    for cid, claim, thesis, measured, verdict, how in rows:
-        lines.append(f"| {cid} | {claim} | {thesis} | {measured} | {verdict} | {how} |")
+    for cells in rows:
+        lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     lines += ["", "## All studies", "",
               "| study | agent, overrides | reps × trials | final return (95 % CI) | M1 90 % "
               "/ band (trials) | M4 median | success (last 10 %) | M6 | updates/trial |",
               "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for s in all_studies:
         r = m.get(s.name)
+        what = f"{s.agent} " + " ".join(f"{k}={v}" for k, v in s.overrides.items())
         if r is None:
-            lines.append(f"| `{s.name}` | {s.agent} {s.overrides} | not run | | | | | | |")
+            lines.append(f"| `{s.name}` | {what} | not run ({s.reps} × {s.trials} planned) |"
+                         " | | | | | |")  # fmt: skip
             continue
         upd = r.get("updates_per_trial")
         m4s = r["m4"][np.isfinite(r["m4"])]
+        m4 = f"{np.median(m4s):.0f} ({m4s.size}/{r['n']} reps)" if m4s.size else "never"
         lines.append(
-            f"| `{s.name}` | {s.agent} {' '.join(f'{k}={v}' for k, v in s.overrides.items())}"
-            f" | {r['n']} × {r['trials']} | {fmt_ci(r['final'])} | {r['t90']} / {r['band']} | "
-            f"{np.median(m4s):.0f} ({m4s.size}/{r['n']})" if m4s.size else
-            f"| `{s.name}` | {s.agent} {' '.join(f'{k}={v}' for k, v in s.overrides.items())}"
-            f" | {r['n']} × {r['trials']} | {fmt_ci(r['final'])} | {r['t90']} / {r['band']} | "
-            "never"
-        )  # fmt: skip
-        lines[-1] += (f" | {100 * r['success_final']:.0f} % | {100 * r['m6']:.0f} % | "
-                      f"{'' if upd is None else f'{upd.mean():.1f}'} |")  # fmt: skip
+            f"| `{s.name}` | {what} | {r['n']} × {r['trials']} | {fmt_ci(r['final'])} | "
+            f"{r['t90']} / {r['band']} | {m4} | {100 * r['success_final']:.0f} % | "
+            f"{100 * r['m6']:.0f} % | {'' if upd is None else f'{upd.mean():.1f}'} |"
+        )
     if fig:
         lines += ["", f"![learning curves]({fig.relative_to(doc.parent).as_posix()})", "",
                   "Figure: mean return per trial (95 % band) of VAC, NAC (LSTD and TD "

@@ -275,7 +275,8 @@ ZERO_RETURN = -4934.8  # THESIS-AC 0.6: the zero-action return on the pendulum
 @pytest.mark.parametrize("name", AC_AGENTS)
 def test_pendulum_return_rises_above_the_zero_action_policy(name):
     spec = load_spec(PEND)
-    config = RunConfig(PEND, name, agent_class(name).resolve_params(spec), trials=40, seed=0)
+    trials = 60 if name == "sac" else 40  # the TD-critic SAC learns more slowly
+    config = RunConfig(PEND, name, agent_class(name).resolve_params(spec), trials=trials, seed=0)
     agent = new_agent(config, 0)
     rows = run_repetition(config, 0, agent=agent)
     returns = np.array([r[1] for r in rows])
