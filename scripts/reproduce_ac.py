@@ -593,6 +593,37 @@ def claims(m: dict, g: dict, gv: dict | None, grad: dict | None, cmd: str) -> li
     return rows
 
 
+NOTES = [
+    "- The thesis prints no return values (its figures are lost), so only timings, "
+    "orderings and counts are compared; absolute returns are ours.",
+    "- M1 here is computed on 60-trial studies (final = mean of the last 6 trials), not "
+    "200: a curve that still rises after trial 60 looks converged earlier than it would "
+    "over 200 trials.",
+    "- M3 (first trial with |θ| ≤ 0.1 at any step) needs a per-trial `reached_top` "
+    "column that this branch does not write; C4.1 shows the success-flag proxy instead, "
+    "and uses the column when a run has it.",
+    "- The success flag (|θ| < 0.1 over the last 0.5 s) is judged on the exploring "
+    "trials (σ = 1 V): VAC rarely holds it 5 trials in a row (M4 'never') although its "
+    "greedy policy swings up (C4.5, C4.6).",
+    "- Angle test ∠(w_{k+1}, w_k) ≤ 1° (Algorithm 4.1 prints ∠(w_k, w_{k−1})); a zero w "
+    "fails it; after an update the re-solved w is the next reference. No minimum spacing "
+    "between updates (C4.9 counts them).",
+    "- Forgetting: LSTD-Q A ← η_c A + (1 − η_c) A₀, b ← η_c b, e ← η_c e for VAC and "
+    "NAC (eq 4-10, 4-16); for the TD critics η_c scales w and its trace only (the "
+    "thesis defines η_c for LSTD alone).",
+    "- TD-NAC: Table 4-4's plain 'TD-NAC' column is read as the unnormalised one (η_c = 0,"
+    " the text's condition for it to learn); `nac-td-norm` is the 'Normalized TD-NAC' "
+    "column.",
+    "- SAC has no parameters in the thesis; ours (α_a = 0.005, α_c = 0.2, λ = 0.95, the "
+    "same for both critics, A₀ = 10⁻³ I for LSTD) come from a short one-seed tuning.",
+    "- ψ, the Fisher estimate and the actor step use the unclipped action (Appendix "
+    "A-1-2); the reward penalises the clipped one (the environment's).",
+    "- Setup claims (C4.12, C4.13, C4.23–C4.25, C8.3–C8.5) need runs on the `setup` twin "
+    "(`lrsel mismatch pendulum-swingup --agent vac-lstd,nac-lstd --eval setup` works with "
+    "these agents unchanged); they are not in this budget.",
+]
+
+
 def write_doc(root: Path, doc: Path, all_studies: list[Study], args) -> None:
     m = {s.name: r for s in all_studies if (r := measure(root, s)) is not None}
     g = {k: greedy_metrics(root, k) for k in ("vac", "vgbp-lstd") if k in m}
@@ -658,6 +689,7 @@ def write_doc(root: Path, doc: Path, all_studies: list[Study], args) -> None:
                   "Figure: mean return per trial (95 % band) of VAC, NAC (LSTD and TD "
                   "critics), SAC and VGBP-LSTD on the pendulum, as Figures 4-9, 4-10 and 8-1 "
                   "would have shown them (their curves are lost in the thesis text)."]  # fmt: skip
+    lines += ["", "## Readings and choices behind these numbers", "", *NOTES]
     doc.parent.mkdir(parents=True, exist_ok=True)
     tmp = doc.with_suffix(".tmp")
     tmp.write_text("\n".join(lines) + "\n")
