@@ -24,7 +24,8 @@ toolbox's NonUpdateVAC; the angle test still runs and nothing is forgotten);
 ``record_gradients=true`` keeps every gradient estimate at which the angle test passed and
 each trial's final one (``agent.gradients``, a :class:`lrsel.actors.GradientLog`); with
 ``lrsel run --save-agents`` it is in every ``rep-RRR.agent`` file, and
-:func:`gradient_arrays` reads it back. ``actor_updates`` (the attribute) counts the actor
+:func:`gradient_arrays` reads it back. (NAC keeps a Fisher estimate without forgetting,
+η_F = 1, only so that its log has F·w too.) ``actor_updates`` (the attribute) counts the actor
 updates made so far.
 
 Choices the thesis leaves open, documented here:
