@@ -73,6 +73,10 @@ def studies(a: argparse.Namespace) -> list[Study]:
         Study("nac-td-etac0.5", "nac-td", DT, DR, {"eta_c": "0.5"}, save_agents=True),
         Study("nac-td-etac0.95", "nac-td", DT, DR, {"eta_c": "0.95"}, save_agents=True),
     ]  # fmt: skip
+    out += [
+        Study("vac-setup", "vac-lstd", T, R, variant="setup"),
+        Study("nac-setup", "nac-lstd", T, R, variant="setup"),
+    ]
     table_4_3 = {"0": ("0.6", "0.99", "0.2"), "0.999": ("0.6", "0.99", "0.1"),
                  "1": ("0.8", "0.90", "0.2")}  # fmt: skip
     if a.full:
@@ -417,20 +421,77 @@ def claims(m: dict, g: dict, gv: dict | None, grad: dict | None, cmd: str) -> li
             "not measured: η_F = 0.5 is run with --full only; see C4.10",
             "vac-etaF0",
         )
-    row(
-        "C4.12",
-        "VAC on the setup needs ≈3 min; simulation learns in a third of the time",
-        "ratio ≈3",
-        "—",
-        NM + ": the setup runs are not in this budget (item 4)",
-    )
-    row(
-        "C4.13",
-        "on the setup stabilisation spans trials 40–60, no dip, lower final return",
-        "trials 40–60",
-        "—",
-        NM + ": setup runs not done",
-    )
+    vs, ns = m.get("vac-setup"), m.get("nac-setup")
+    if v and vs:
+        ratio = vs["t90"] / v["t90"]
+        row(
+            "C4.12",
+            "VAC on the setup needs ≈3 min; simulation learns in a third of the time",
+            "ratio ≈3",
+            f"M1 setup {vs['t90']} trials ({vs['t90'] * 3 / 60:.1f} min) vs nominal "
+            f"{v['t90']} ({v['t90'] * 3 / 60:.1f} min): ratio {ratio:.1f}; 95 % band "
+            f"{vs['band']} vs {v['band']}",
+            "reproduced" if 1.5 <= ratio <= 4.5 else "differs",
+            "vac-setup, vac",
+        )
+        lower = vs["final"][2] < v["final"][1]
+        row(
+            "C4.13",
+            "on the setup stabilisation spans trials 40–60, no dip, lower final return",
+            "trials 40–60",
+            f"final return setup {fmt_ci(vs['final'])} vs nominal {fmt_ci(v['final'])}; "
+            "M4 setup " + median_iqr(vs["m4"]),
+            "reproduced (lower final return, CIs apart)" if lower else "differs",
+            "vac-setup, vac",
+        )
+    else:
+        for cid, text in (
+            ("C4.12", "VAC on the setup needs ≈3 min (a third in simulation)"),
+            ("C4.13", "on the setup stabilisation spans trials 40–60"),
+        ):
+            row(cid, text, "setup", "—", NM + ": the setup study did not run")
+    if n and ns:
+        any_success = float(np.mean(ns["success"].any(axis=1)))
+        third = max(2, ns["trials"] // 3)
+        fl_s = float(np.mean(ns["ret"][:, -third:].std(axis=1, ddof=1)))
+        fl_n = float(np.mean(n["ret"][:, -third:].std(axis=1, ddof=1)))
+        row(
+            "C4.23",
+            "NAC on the setup fluctuates more; not every run finds a swing-up",
+            "< all runs",
+            f"{100 * any_success:.0f} % of setup runs ever hold the success flag; std of "
+            f"returns over the last {third} trials {fl_s:.0f} (setup) vs {fl_n:.0f} (nominal)",
+            "reproduced" if any_success < 1 and fl_s > fl_n else "differs",
+            "nac-setup, nac",
+        )
+    if v and vs and n and ns:
+        rv, rn = vs["t90"] / v["t90"], ns["t90"] / n["t90"]
+        row(
+            "C4.24",
+            "NAC suffers more from the setup than VAC; VAC beats NAC there",
+            "ordering",
+            f"M1 ratio setup/nominal NAC {rn:.1f} vs VAC {rv:.1f}; final on the setup VAC "
+            f"{fmt_ci(vs['final'])} vs NAC {fmt_ci(ns['final'])}",
+            "reproduced" if rn > rv and vs["final"][0] > ns["final"][0] else "differs",
+            "vac-setup, nac-setup",
+        )
+        worse = [x["final"][2] < y["final"][1] for x, y in ((vs, v), (ns, n))]
+        row(
+            "C4.25",
+            "VAC and NAC are both much worse on the setup",
+            "qualitative",
+            f"final return VAC {fmt_ci(vs['final'])} vs {fmt_ci(v['final'])}; NAC "
+            f"{fmt_ci(ns['final'])} vs {fmt_ci(n['final'])} (setup vs nominal)",
+            "reproduced" if all(worse) else "differs",
+            "vac-setup, nac-setup, vac, nac",
+        )
+    else:
+        for cid, text in (
+            ("C4.23", "NAC on the setup fluctuates; not every run swings up"),
+            ("C4.24", "NAC suffers more from the setup than VAC"),
+            ("C4.25", "VAC and NAC are both much worse on the setup"),
+        ):
+            row(cid, text, "setup", "—", NM + ": the setup studies did not run")
     d = {k: m.get(k) for k in ("nac-unnorm-a1e-6", "nac-unnorm-a0.3", "nac-unnorm-etac0")}
     if all(d.values()):
         row("C4.14", "unnormalised NAC diverges unless α_a ≈ 1e-6, which is very slow",
@@ -524,12 +585,6 @@ def claims(m: dict, g: dict, gv: dict | None, grad: dict | None, cmd: str) -> li
             f" final LSTD {fmt_ci(sl['final'])}, TD {fmt_ci(st['final'])}",
             "reproduced" if sl["t90"] < st["t90"] or sl["final"][0] > st["final"][0]
             else "differs", "sac-td, sac-lstd")  # fmt: skip
-    for cid, text in (
-        ("C4.23", "NAC on the setup fluctuates; not every run finds a swing-up"),
-        ("C4.24", "NAC suffers more from the setup than VAC"),
-        ("C4.25", "VAC and NAC are both much worse on the setup"),
-    ):
-        row(cid, text, "setup", "—", NM + ": setup runs not done (item 4)")
     vg = m.get("vgbp-lstd")
     if v and vg:
         r4 = (
