@@ -284,3 +284,48 @@ def test_pendulum_return_rises_above_the_zero_action_policy(name):
     assert zero == pytest.approx(ZERO_RETURN, rel=1e-3)
     assert returns[-10:].mean() > zero + 1500, returns[-10:]
     assert agent.actor_updates > 0
+
+
+# -- options and viewer methods ------------------------------------------------------------
+def test_fixed_policy_mode_and_the_gradient_log():
+    spec = load_spec(PEND)
+    over = {"actor_updates": False, "record_gradients": True}
+    params = agent_class("vac-lstd").resolve_params(spec, over)
+    config = RunConfig(PEND, "vac-lstd", params, trials=2)
+    agent = new_agent(config, 0)
+    run_repetition(config, 0, agent=agent)
+    log = agent.gradients.arrays()
+    assert agent.actor_updates == 0 and not agent.policy.params.any()
+    assert set(log["updated"][:-1]) <= {0, -1} and log["updated"][-1] == -1
+    assert (log["updated"] == -1).sum() == 2  # one end-of-trial row per trial
+    np.testing.assert_allclose(log["w"][-1], agent.critic.w)
+    np.testing.assert_allclose(log["Fw"][-1], agent.fisher.matrix() @ agent.critic.w)
+    assert (log["updated"] == 0).sum() > 0  # the angle test passed (and was logged)
+
+    config = RunConfig(PEND, "nac-lstd", agent_class("nac-lstd").resolve_params(spec,
+                       {"record_gradients": True}), trials=2)  # fmt: skip
+    agent = new_agent(config, 0)
+    run_repetition(config, 0, agent=agent)
+    assert (agent.gradients.arrays()["updated"] == 1).sum() == agent.actor_updates > 0
+
+
+@pytest.mark.parametrize("name", AC_AGENTS)
+def test_viewer_maps_are_the_critic_at_the_policy_mean_and_the_policy_mean(name):
+    spec = load_spec(PEND)
+    config = RunConfig(PEND, name, agent_class(name).resolve_params(spec), trials=1)
+    agent = new_agent(config, 0)
+    run_repetition(config, 0, agent=agent)
+    axes = [np.linspace(-3, 3, 4), np.linspace(-20, 20, 3)]
+    S = np.array([[x, y] for x in axes[0] for y in axes[1]])
+    V = agent.value_map(axes).reshape(-1)
+    mu = agent.policy.mean(S)
+    np.testing.assert_allclose(agent.policy_map(axes).reshape(-1, 1), mu, rtol=1e-10)
+    if hasattr(agent.critic, "w"):  # Q(s, μ(s)) = θᵀφ(s) + ψ(s, μ)ᵀw with ψ(s, μ) = 0
+        psi = [agent.policy.score(s, m) for s, m in zip(S, mu, strict=True)]
+        Q = agent.critic.value(S) + np.array(psi) @ agent.critic.w
+        np.testing.assert_allclose(V, Q, rtol=1e-9, atol=1e-9)
+    else:
+        np.testing.assert_allclose(V, agent.critic.value(S), rtol=1e-9, atol=1e-9)
+    low, high = agent.state_domain()
+    np.testing.assert_allclose(low, [-np.pi, -25.0])
+    np.testing.assert_allclose(high, [np.pi, 25.0])
