@@ -24,7 +24,8 @@ toolbox's NonUpdateVAC; the angle test still runs and nothing is forgotten);
 ``record_gradients=true`` keeps every gradient estimate at which the angle test passed and
 each trial's final one (``agent.gradients``, a :class:`lrsel.actors.GradientLog`); with
 ``lrsel run --save-agents`` it is in every ``rep-RRR.agent`` file, and
-:func:`gradient_arrays` reads it back. ``actor_updates`` (the attribute) counts the actor
+:func:`gradient_arrays` reads it back. (NAC keeps a Fisher estimate without forgetting,
+η_F = 1, only so that its log has F·w too.) ``actor_updates`` (the attribute) counts the actor
 updates made so far.
 
 Choices the thesis leaves open, documented here:
@@ -32,7 +33,11 @@ Choices the thesis leaves open, documented here:
   estimate before the one used); after an update the re-solved w is the next reference;
 * a zero w (the first step) fails the test; no minimum number of steps between updates;
 * η_c of the TD versions forgets w and its trace only (``TdQCritic.forget``);
-* NAC's A₀ and ε_angle are VAC's (10⁻³ I, 1°); SAC's parameters are not in the thesis;
+* NAC's A₀ and ε_angle are VAC's (10⁻³ I, 1°);
+* SAC's parameters are not in the thesis. Ours on the pendulum (α_a = 0.005, α_c = 0.2,
+  λ = 0.95) come from 10 one-seed runs of 40–60 trials: with TD-VAC's α_a = 0.05 the policy
+  improves for ~10 trials and then drifts away (the step α δ ε φ is a random walk where the
+  mean saturates, with a size set by |δ|, which the slow TD critic keeps large);
 * with several action components the Fisher estimate is block-diagonal, one block per
   component (``lrsel.actors.FisherEstimate``);
 * eligibility traces are reset at the start of every trial, all else persists (the thesis'
@@ -53,6 +58,7 @@ from lrsel.agents.groups import make_rbf, rbf_features, rbf_params
 from lrsel.agents.params import Bool, Choice, Float
 from lrsel.agents.registry import register
 from lrsel.critics import LstdCritic, LstdQCritic, TdCritic, TdQCritic
+from lrsel.features.base import Features
 from lrsel.policies import GaussianPolicy
 
 __all__ = ["NacLstd", "NacTd", "Sac", "VacLstd", "VacTd", "gradient_arrays"]
@@ -87,10 +93,21 @@ class GaussianActorCritic(Agent):
     fast_value_map = True
     actor_updates = 0
 
-    def __init__(self, task, params: dict[str, Any], rng: np.random.Generator) -> None:
+    def __init__(
+        self,
+        task,
+        params: dict[str, Any],
+        rng: np.random.Generator,
+        features: Features | None = None,
+        critic_features: Features | None = None,
+    ) -> None:
+        """``features`` (actor φ_a) and ``critic_features`` (φ_c) replace the RBF grid of
+        the parameters (default: one grid for both, as the thesis); tests use them to run
+        the agent on systems with known optima."""
         super().__init__(task, params, rng)
         p = self.p
-        self.features = make_rbf(p)
+        self.features = make_rbf(p) if features is None else features
+        self.critic_features = self.features if critic_features is None else critic_features
         m, n = task.action_dim, self.features.n_features
         theta0 = 0.0
         if p["policy_init"] == "uniform":
@@ -151,8 +168,8 @@ class GaussianActorCritic(Agent):
         return self.policy.mean_on_grid(axes)
 
     def state_domain(self) -> tuple[np.ndarray, np.ndarray]:
-        grid = self.features.grid
-        return grid.low.copy(), grid.high.copy()
+        grid = getattr(self.critic_features, "grid", None)
+        return None if grid is None else (grid.low.copy(), grid.high.copy())
 
 
 @register("sac", tags=("actor-critic", "ch2", "ch4"))
@@ -161,19 +178,19 @@ class Sac(GaussianActorCritic):
 
     params = {
         **ACTOR_PARAMS,
-        "alpha_a": Float(0.05, "actor learning rate α_a", 0.0),
-        "lam": Float(0.85, "eligibility trace decay λ", 0.0, 1.0),
+        "alpha_a": Float(0.005, "actor learning rate α_a", 0.0),
+        "lam": Float(0.95, "eligibility trace decay λ", 0.0, 1.0),
         "critic": Choice("td", "V-critic: td (TD(λ), eq 2-42) or lstd (per-step LSTD(λ))",
                          ("td", "lstd")),
-        "alpha_c": Float(0.1, "critic learning rate α_c (critic=td)", 0.0, above=True),
+        "alpha_c": Float(0.2, "critic learning rate α_c (critic=td)", 0.0, above=True),
         "q": Float(1e-3, "A0 = q I (critic=lstd)", 0.0, above=True),
     }  # fmt: skip
 
     def make_critic(self):
         p, gamma = self.p, self.task.discount
         if p["critic"] == "lstd":
-            return LstdCritic(self.features, gamma, p["lam"], p["q"], cond_warn=None)
-        return TdCritic(self.features, p["alpha_c"], gamma, p["lam"])
+            return LstdCritic(self.critic_features, gamma, p["lam"], p["q"], cond_warn=None)
+        return TdCritic(self.critic_features, p["alpha_c"], gamma, p["lam"])
 
     def observe(self, s, a, r, s_next, terminal) -> None:
         if self.greedy:
@@ -193,8 +210,8 @@ class PolicyGradientActorCritic(GaussianActorCritic):
 
     step_kind = "vanilla"
 
-    def __init__(self, task, params: dict[str, Any], rng: np.random.Generator) -> None:
-        super().__init__(task, params, rng)
+    def __init__(self, task, params: dict[str, Any], rng: np.random.Generator, **blocks) -> None:
+        super().__init__(task, params, rng, **blocks)
         n_w = self.policy.n_params
         self.angle = AngleTest(self.p["angle_eps_deg"], n_w)
         eta_F = self.p.get("eta_F", 1.0)
@@ -241,7 +258,7 @@ class LstdQActorCritic(PolicyGradientActorCritic):
     def make_critic(self):
         p = self.p
         return LstdQCritic(
-            self.features, self.policy.n_params, self.task.discount, p["lam"], p["q"],
+            self.critic_features, self.policy.n_params, self.task.discount, p["lam"], p["q"],
             mode="per_step", cond_warn=None,
         )  # fmt: skip
 
@@ -250,7 +267,7 @@ class TdQActorCritic(PolicyGradientActorCritic):
     def make_critic(self):
         p = self.p
         return TdQCritic(
-            self.features, self.policy.n_params, p["alpha_c"], self.task.discount, p["lam"]
+            self.critic_features, self.policy.n_params, p["alpha_c"], self.task.discount, p["lam"]
         )
 
     def forget(self) -> None:
