@@ -19,6 +19,17 @@ set of basis functions", 4-2-2), the Gaussian policy a ~ 𝒩(ϑᵀφ(s), σ²) 
 * ``vac-td``, ``nac-td``: TD(λ) on [φ; ψ] (:class:`lrsel.critics.TdQCritic`, eq 4-18) in
   place of LSTD-Q, the same angle test and actor steps (Table 4-4).
 
+Actor steps (``lrsel.steps``, chapter 3 and 5-1-3): ``actor_step=fixed`` (default) is the
+thesis' rule of each agent above; ``normalised`` is α_a g/‖g‖ on the agent's ascent
+direction g (F w for VAC, w for NAC, δ (a − μ) φ for SAC; for NAC the same as
+``normalise=true``); ``lm`` (Levenberg–Marquardt in ascent form, with ``lm_*``) and ``eig``
+(g/|λ_absmax(H)|, no learning rate) take a policy Hessian from ``hessian=`` (our online
+feeding of chapter 5's estimators: ``OnlineHessian``). LM's damping needs the actual
+improvement of a step, which RL does not observe: we feed the change of the trial return
+from the previous trial to the one in which the actor was updated (our choice; the thesis
+ran LM on known functions only), and with ``lm_retract=true`` a step that made it worse is
+undone at the end of the trial.
+
 Options: ``actor_updates=false`` estimates the gradient at the fixed initial policy (the
 toolbox's NonUpdateVAC; the angle test still runs and nothing is forgotten);
 ``record_gradients=true`` keeps every gradient estimate at which the angle test passed and
@@ -57,7 +68,14 @@ from lrsel.agents.base import Agent
 from lrsel.agents.groups import make_rbf, rbf_features, rbf_params
 from lrsel.agents.params import Bool, Choice, Float
 from lrsel.agents.registry import register
+from lrsel.agents.second_order import (
+    OnlineHessian,
+    actor_step_params,
+    hessian_params,
+    make_actor_step,
+)
 from lrsel.critics import LstdCritic, LstdQCritic, TdCritic, TdQCritic
+from lrsel.critics.overfit import feasible_value_range
 from lrsel.features.base import Features
 from lrsel.policies import GaussianPolicy
 
@@ -72,6 +90,8 @@ ACTOR_PARAMS = {
     "policy_init": Choice("zero", "ϑ₀: zero, or uniform (each entry ~ U(action box))",
                           ("zero", "uniform")),
     "actor_updates": Bool(True, "update the actor (false: estimate gradients at ϑ₀ only)"),
+    **actor_step_params(),
+    **hessian_params(),
 }  # fmt: skip
 
 GRADIENT_PARAMS = {
@@ -118,6 +138,16 @@ class GaussianActorCritic(Agent):
         self.critic = self.make_critic()
         self.actor_updates = 0
         self.trial = self.step = self.total_steps = 0
+        # the step rule when not the thesis' own (actor_step=fixed), and its Hessian
+        self.step_rule = None if p["actor_step"] == "fixed" else make_actor_step(p)
+        self.hessian = None
+        if self.step_rule is not None and self.step_rule.needs_hessian:
+            v_min, _ = feasible_value_range(
+                task, np.asarray(p["rbf_low"]), np.asarray(p["rbf_high"])
+            )
+            self.hessian = OnlineHessian(p, self.policy, task.discount, v_min)
+        self._trial_return, self._previous_return = 0.0, None
+        self._stepped_in_trial, self._theta_before_step = False, None
         self._s = np.full(task.state_dim, np.nan)
         self._phi = np.zeros(n)
         self._mu = np.zeros(m)
@@ -136,6 +166,43 @@ class GaussianActorCritic(Agent):
 
     def begin_trial(self, s0: np.ndarray) -> None:
         self.step = 0
+        self._trial_return = 0.0
+        if self.hessian is not None:
+            self.hessian.begin_trial()
+
+    def actor_parameters(self) -> np.ndarray:
+        return self.policy.params
+
+    # -- actor steps other than the thesis' own (actor_step != fixed) ------------------
+    def _observe_for_step_rule(self, s, phi, psi, r) -> None:
+        """Per step: the trial return for LM's feedback and a per-step Hessian's inputs."""
+        self._trial_return += r
+        if self.hessian is not None and self.hessian.per_step:
+            self.hessian.observe_step(phi, psi, r, self.critic.value(s))
+
+    def _rule_step(self, g: np.ndarray) -> np.ndarray:
+        """Δϑ of the step rule for the ascent direction g (flat, as ϑ)."""
+        H = None
+        if self.hessian is not None:
+            self.hessian.observe_update(self.policy.params, g)
+            H = self.hessian.hessian()
+        self._theta_before_step = self.policy.params.copy()
+        self._stepped_in_trial = True
+        return self.step_rule.step(g, H)
+
+    def _after_rule_step(self) -> None:
+        if self.hessian is not None:
+            self.hessian.after_update()
+
+    def _step_rule_feedback(self) -> None:
+        """End of a trial: LM's damping from the change of the trial return (docstring)."""
+        if self.step_rule is None:
+            return
+        if self._stepped_in_trial and self._previous_return is not None:
+            if not self.step_rule.feedback(self._trial_return - self._previous_return):
+                self.policy.params = self._theta_before_step  # lm_retract: undo the step
+        self._previous_return = self._trial_return
+        self._stepped_in_trial = False
 
     def act(self, s: np.ndarray) -> np.ndarray:
         phi = self.policy.phi(s)
@@ -155,6 +222,7 @@ class GaussianActorCritic(Agent):
 
     def end_trial(self) -> None:
         if not self.greedy:
+            self._step_rule_feedback()
             self.critic.end_trial()
             self.trial += 1
 
@@ -196,13 +264,21 @@ class Sac(GaussianActorCritic):
         if self.greedy:
             return
         phi, mu = self._features_at(s)
+        a = np.asarray(a, dtype=float)
+        if self.step_rule is not None:
+            self._observe_for_step_rule(s, phi, self.policy.score_from(phi, a, mu), r)
         delta = self.critic.observe(s, r, s_next, terminal)  # δ before the critic update
         self.step += 1
         self.total_steps += 1
-        if self.p["actor_updates"]:
+        if not self.p["actor_updates"]:
+            return
+        if self.step_rule is None:
             # ϑ_j ← ϑ_j + α_a δ (a_j − μ_j) φ(s)   (2-43, read as in the module docstring)
             self.policy.weights += np.outer((self.p["alpha_a"] * delta) * (a - mu), phi)
-            self.actor_updates += 1
+        else:
+            self.policy.params += self._rule_step(np.outer(delta * (a - mu), phi).reshape(-1))
+            self._after_rule_step()
+        self.actor_updates += 1
 
 
 class PolicyGradientActorCritic(GaussianActorCritic):
@@ -225,6 +301,8 @@ class PolicyGradientActorCritic(GaussianActorCritic):
             return
         phi, mu = self._features_at(s)
         psi = self.policy.score_from(phi, np.asarray(a, dtype=float), mu)
+        if self.step_rule is not None:
+            self._observe_for_step_rule(s, phi, psi, r)
         self.fisher.add(phi)  # Alg. 4.1 line 4
         self.critic.observe(s, r, s_next, terminal, psi=psi)  # lines 6-10
         self.step += 1
@@ -237,7 +315,11 @@ class PolicyGradientActorCritic(GaussianActorCritic):
         if self.gradients is not None:
             self.gradients.add(self.trial, self.step, self.total_steps, int(update), w, Fw)
         if update:
-            self.policy.params += actor_step(self.step_kind, self.p["alpha_a"], w, Fw)
+            if self.step_rule is None:
+                self.policy.params += actor_step(self.step_kind, self.p["alpha_a"], w, Fw)
+            else:
+                self.policy.params += self._rule_step(w if self.step_kind != "vanilla" else Fw)
+                self._after_rule_step()
             self.forget()
             self.fisher.forget()  # line 16
             self.angle.restart(self.critic.w)

@@ -29,7 +29,13 @@ from lrsel.steps import (
     NormalisedStep,
 )
 
-__all__ = ["actor_step_params", "hessian_params", "make_actor_step", "make_hessian"]
+__all__ = [
+    "OnlineHessian",
+    "actor_step_params",
+    "hessian_params",
+    "make_actor_step",
+    "make_hessian",
+]
 
 
 def actor_step_params(default: str = "fixed") -> dict[str, Param]:
@@ -104,3 +110,64 @@ def make_hessian(p: dict[str, Any], n: int, gamma: float):
     if which == "asp":
         return Asp(n, p.get("asp_chi", 0.1), p.get("asp_feedback", False))
     raise ValueError(f"hessian: expected one of {', '.join(HESSIANS)}, got {which!r}")
+
+
+class OnlineHessian:
+    """A policy-Hessian estimator fed along an online actor-critic's own run (the actor
+    steps ``lm`` and ``eig`` ask it for H at every actor update).
+
+    What each estimator receives (our choices: the thesis measures them at a fixed policy,
+    chapter 5, and gives no online schedule):
+
+    * ``hmdp``: per step ψ, ∂²ln π = −blockdiag(φφᵀ/σ²) and r (Algorithm 5.1), traces
+      restarted per trial; the sums run over the whole run, across actor updates;
+    * ``h2``: per step ∂²ln π and the critic's value of the state, shifted by
+      −V_min = −r_min/(1 − γ) so that every value of the shifted rewards r − r_min is ≥ 0
+      (eq. 5-16; r_min over the critic's grid, ``lrsel.critics.overfit``); the sum is
+      discounted by ``h2_forget`` after each actor update;
+    * ``gauss-newton`` and ``bfgs``: the ascent direction at each actor update (BFGS with
+      the actor parameters there, eqs. 5-19, 5-20);
+    * ``asp`` needs the gradient at pairs of perturbed policies, which an online actor does
+      not see: refused (``scripts/reproduce_hessian.py`` measures it offline).
+    """
+
+    def __init__(self, p: dict[str, Any], policy, gamma: float, v_min: float) -> None:
+        self.kind = p["hessian"]
+        if self.kind == "asp":
+            raise ValueError(
+                "hessian=asp needs gradients at perturbed policies, which an online actor "
+                "does not have; use hmdp, gauss-newton, h2 or bfgs"
+            )
+        self.policy = policy
+        self.v_min = float(v_min)
+        self.forget_h2 = p.get("h2_forget", 1.0)
+        self.estimator = make_hessian(p, policy.n_params, gamma)
+
+    @property
+    def per_step(self) -> bool:
+        return self.kind in ("hmdp", "h2")
+
+    def begin_trial(self) -> None:
+        if self.kind == "hmdp":
+            self.estimator.begin_trial()
+
+    def observe_step(self, phi, psi, r: float, value: float) -> None:
+        """One step at (s, a): φ(s), ψ(s, a), the reward r and the critic's V(s)."""
+        if self.kind == "hmdp":
+            self.estimator.observe(psi, -self.policy.fisher_term(phi), r)
+        elif self.kind == "h2":
+            self.estimator.observe(-self.policy.fisher_term(phi), value - self.v_min)
+
+    def observe_update(self, theta, g) -> None:
+        """At an actor update, before the step: the parameters ϑ and the ascent direction."""
+        if self.kind == "gauss-newton":
+            self.estimator.observe(g)
+        elif self.kind == "bfgs":
+            self.estimator.observe(theta, g)
+
+    def after_update(self) -> None:
+        if self.kind == "h2":
+            self.estimator.forget(self.forget_h2)
+
+    def hessian(self):
+        return self.estimator.hessian()
