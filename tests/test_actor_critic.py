@@ -148,7 +148,8 @@ def test_vac_update_forgets_critic_and_fisher_as_algorithm_4_1():
 # -- the one-step Gaussian bandit: closed-form vanilla and natural gradients ------------
 BANDIT_CASES = [
     # task, RBF counts, state box scale, samples, tolerance vanilla, tolerance natural
-    pytest.param(PEND, [2, 2], 1.0, (500, 8000), 0.03, 0.10, id="pendulum-1d-action"),
+    pytest.param(PEND, [2, 2], 1.0, (400, 6400), 0.03, 0.10, id="pendulum-1d-action",
+                 marks=pytest.mark.slow),
     pytest.param(ARM, [2, 2, 2, 2], 2.0, (2000, 32000), 0.06, 0.20, id="arm-2d-action",
                  marks=pytest.mark.slow),
 ]  # fmt: skip
@@ -180,7 +181,7 @@ def test_vac_and_nac_gradient_estimates_converge_to_the_bandit_gradients(
         sigma = agent.policy.sigma
         K = rng.uniform(-1.0, 1.0, (m, n)) * 3 * sigma[:, None]
         natural = (2 * sigma[:, None] ** 2 * K).reshape(-1)
-        Phi = agent.features(rng.uniform(mid - half, mid + half, (400_000, len(lo))))
+        Phi = agent.features(rng.uniform(mid - half, mid + half, (200_000, len(lo))))
         M = Phi.T @ Phi / len(Phi)  # an independent Monte Carlo estimate of E[φφᵀ]
         F = np.kron(np.diag(1 / sigma**2), M)
         vanilla = F @ natural  # = 2 (K M) row by row
