@@ -284,6 +284,17 @@ def median_iqr(x: np.ndarray) -> str:
     return f"{q2:.0f} (IQR {q1:.0f}..{q3:.0f}; {x.size} reps)"
 
 
+def better(a: dict, b: dict) -> str:
+    """Verdict for "a beats b" on the final return: reproduced with non-overlapping 95 %
+    CIs, a tendency when they overlap, differs otherwise."""
+    if a["final"][0] <= b["final"][0]:
+        apart = a["final"][2] < b["final"][1]
+        return "differs (reversed" + (", CIs apart)" if apart else ", but the CIs overlap)")
+    if a["final"][1] > b["final"][2]:
+        return "reproduced"
+    return "tendency only (CIs overlap)"
+
+
 def claims(m: dict, g: dict, gv: dict | None, grad: dict | None, cmd: str) -> list[tuple]:
     rows: list[tuple] = []
     NM = "not measurable"
@@ -536,45 +547,48 @@ def claims(m: dict, g: dict, gv: dict | None, grad: dict | None, cmd: str) -> li
             f"TD-NAC M1 normalised {ntn['t90']} vs unnormalised {nt['t90']} trials; M6 "
             f"{100 * ntn['m6']:.0f} % / {100 * nt['m6']:.0f} %; normalised NAC-LSTD M6 "
             f"{100 * n['m6']:.0f} %",
-            "reproduced" if ntn["t90"] > nt["t90"] and ntn["m6"] == 0 and n["m6"] == 0
+            ("no divergence either way; " + better(nt, ntn) + " that the normalised one is "
+             "slower (return after the budget)") if ntn["m6"] == 0 and n["m6"] == 0
             else "differs", "nac-td, nac-td-norm, nac")  # fmt: skip
     vt = m.get("vac-td")
     if v and vt and n and ntn:
         p1 = welch(v["m1_reps"], vt["m1_reps"])
         p2 = welch(n["m1_reps"], ntn["m1_reps"])
-        ok = v["t90"] < vt["t90"] and n["t90"] < ntn["t90"]
         row(
             "C4.19",
             "LSTD critics learn faster than TD critics (VAC, normalised NAC)",
             "ordering",
             f"M1 VAC {v['t90']} vs TD-VAC {vt['t90']} (Welch p={p1:.2g} on per-rep M1); "
             f"NAC {n['t90']} vs normalised TD-NAC {ntn['t90']} (p={p2:.2g}); final VAC "
-            f"{fmt_ci(v['final'])}, TD-VAC {fmt_ci(vt['final'])}",
-            "reproduced" if ok else "differs",
+            f"{fmt_ci(v['final'])}, TD-VAC {fmt_ci(vt['final'])}, NAC {fmt_ci(n['final'])}, "
+            f"normalised TD-NAC {fmt_ci(ntn['final'])}",
+            f"VAC: {better(v, vt)}; NAC: {better(n, ntn)} (return after the budget; M1 "
+            "misleads for curves that hardly rise)",
             "vac, vac-td, nac, nac-td-norm",
         )
     if vt and nt and ntn:
-        ok = max(nt["final"][0], ntn["final"][0]) > vt["final"][0]
         row(
             "C4.20",
             "with a TD critic the natural gradient is better (TD-NAC > TD-VAC)",
             "ordering",
             f"final TD-NAC {fmt_ci(nt['final'])}, normalised TD-NAC {fmt_ci(ntn['final'])}, "
             f"TD-VAC {fmt_ci(vt['final'])}; M1 {nt['t90']}, {ntn['t90']}, {vt['t90']}",
-            "reproduced" if ok else "differs",
+            better(nt if nt["final"][0] >= ntn["final"][0] else ntn, vt),
             "nac-td, nac-td-norm, vac-td",
         )
     if v and n:
         p = welch(v["ret"][:, -max(1, v["trials"] // 10):].mean(1),
                   n["ret"][:, -max(1, n["trials"] // 10):].mean(1))  # fmt: skip
-        ok = v["final"][0] > n["final"][0] or v["t90"] < n["t90"]
         row(
             "C4.21",
             "VAC outperforms NAC in simulation",
             "ordering",
             f"final VAC {fmt_ci(v['final'])} vs NAC {fmt_ci(n['final'])} (Welch p={p:.2g}); "
             f"M1 {v['t90']} vs {n['t90']} trials",
-            "reproduced" if ok else "differs",
+            "final return: "
+            + better(v, n)
+            + "; learning speed (M1): "
+            + ("VAC faster" if v["t90"] < n["t90"] else "VAC not faster"),
             "vac, nac",
         )
     st, sl = m.get("sac-td"), m.get("sac-lstd")
@@ -583,8 +597,7 @@ def claims(m: dict, g: dict, gv: dict | None, grad: dict | None, cmd: str) -> li
             f"M1 LSTD {sl['t90']} vs TD {st['t90']} trials "
             f"(p={welch(sl['m1_reps'], st['m1_reps']):.2g});"
             f" final LSTD {fmt_ci(sl['final'])}, TD {fmt_ci(st['final'])}",
-            "reproduced" if sl["t90"] < st["t90"] or sl["final"][0] > st["final"][0]
-            else "differs", "sac-td, sac-lstd")  # fmt: skip
+            better(sl, st), "sac-td, sac-lstd")  # fmt: skip
     vg = m.get("vgbp-lstd")
     if v and vg:
         r4 = (
