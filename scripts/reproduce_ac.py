@@ -686,6 +686,13 @@ NOTES = [
     "same for both critics, A₀ = 10⁻³ I for LSTD) come from a short one-seed tuning.",
     "- ψ, the Fisher estimate and the actor step use the unclipped action (Appendix "
     "A-1-2); the reward penalises the clipped one (the environment's).",
+    "- The arm (not in the thesis; our defaults in tasks/arm-regulator.toml), one seed, 50 "
+    "trials each (`lrsel run arm-regulator --agent NAME --trials 50 --seed 0`, run by hand, "
+    "not by this script): mean return of trials 1–5 → 41–45 → 46–50 with zero action at "
+    "−50000 and the exploring ϑ = 0 policy near −43000: `nac-td` (normalised) −59737 → "
+    "−22549 → −18601, `sac` −55755 → −39413 → −30982 learn; `vac-lstd` (−41872 → −42663), "
+    "`vac-td` (−47245 → −42728) and `nac-lstd` (−51831 → −50982) do not learn in 50 "
+    "trials. `vac-lstd` with α_a = 10⁻³ reaches −26000 in some trials but oscillates.",
     "- Setup claims (C4.12, C4.13, C4.23–C4.25, C8.3–C8.5) need runs on the `setup` twin "
     "(`lrsel mismatch pendulum-swingup --agent vac-lstd,nac-lstd --eval setup` works with "
     "these agents unchanged); they are not in this budget.",
