@@ -693,9 +693,13 @@ NOTES = [
     "−22549 → −18601, `sac` −55755 → −39413 → −30982 learn; `vac-lstd` (−41872 → −42663), "
     "`vac-td` (−47245 → −42728) and `nac-lstd` (−51831 → −50982) do not learn in 50 "
     "trials. `vac-lstd` with α_a = 10⁻³ reaches −26000 in some trials but oscillates.",
-    "- Setup claims (C4.12, C4.13, C4.23–C4.25, C8.3–C8.5) need runs on the `setup` twin "
-    "(`lrsel mismatch pendulum-swingup --agent vac-lstd,nac-lstd --eval setup` works with "
-    "these agents unchanged); they are not in this budget.",
+    "- Setup: `vac-setup` and `nac-setup` learn from scratch on lrsel's `setup` twin of the "
+    "pendulum (friction, gearbox inertia, one-step delay, finite-difference velocity, "
+    "faults, reward from the sensors); the delay is present as in the thesis' VAC/NAC "
+    "setup runs. lrsel has no model observer and no trial abort/rollback (4-2-5), so "
+    "those are absent. VGBP's setup claims (C8.3–C8.5) need `setup-predicted` runs, not "
+    "done here. `lrsel mismatch pendulum-swingup --agent vac-lstd,nac-lstd` works with "
+    "these agents unchanged.",
 ]
 
 
