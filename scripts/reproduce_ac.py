@@ -137,12 +137,20 @@ def m4(success: np.ndarray, hold: int = 5) -> np.ndarray:
 
 def m6(ret: np.ndarray, failed: int) -> float:
     """Fraction of repetitions that diverged: 10 consecutive trials below the zero-action
-    return after the first fifth of the trials (THESIS-AC says after trial 50 of 200), or a
-    repetition that failed (a non-finite value)."""
+    return after the first quarter of the trials (THESIS-AC says after trial 50 of 200), 10
+    identical returns in a row (a saturated, runaway policy), or a repetition that failed
+    (a non-finite value)."""
     start = max(1, ret.shape[1] // 4)
     below = ret[:, start:] < ZERO_RETURN
+    # the same return to 1e-9 in 10 trials in a row: every action is clipped, so exploration
+    # has no effect any more; ϑ has run away (M6's ‖ϑ‖ > 10³ without the saved agents)
+    frozen = np.abs(np.diff(ret, axis=1)) < 1e-9
     k = min(10, below.shape[1])
-    div = [bool(k and (np.convolve(b, np.ones(k), "valid") >= k).any()) for b in below]
+    div = [
+        bool(k and (np.convolve(b, np.ones(k), "valid") >= k).any())
+        or (f.size >= 9 and bool((np.convolve(f, np.ones(9), "valid") >= 9).any()))
+        for b, f in zip(below, frozen, strict=True)
+    ]
     return (sum(div) + failed) / (len(div) + failed) if len(div) + failed else math.nan
 
 
@@ -736,7 +744,8 @@ def write_doc(root: Path, doc: Path, all_studies: list[Study], args) -> None:
         "trials), and the 95 % band time; M2 = final return; M4 = first trial from which the"
         " success flag (|θ| < 0.1 over the last 0.5 s) holds for 5 trials; M5 = greedy "
         "swings; M6 = divergence (10 trials in a row below the zero-action return "
-        f"{ZERO_RETURN} after the first quarter of the trials, or a failed repetition); "
+        f"{ZERO_RETURN} after the first quarter of the trials, 10 identical returns in a row "
+        "— every action clipped, ϑ run away — or a failed repetition); "
         "M7 = actor updates per trial; M8 = angle spread.",
         "",
         "| claim | thesis | thesis value | measured | verdict | command → study |",
