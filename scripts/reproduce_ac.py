@@ -137,12 +137,20 @@ def m4(success: np.ndarray, hold: int = 5) -> np.ndarray:
 
 def m6(ret: np.ndarray, failed: int) -> float:
     """Fraction of repetitions that diverged: 10 consecutive trials below the zero-action
-    return after the first fifth of the trials (THESIS-AC says after trial 50 of 200), or a
-    repetition that failed (a non-finite value)."""
+    return after the first quarter of the trials (THESIS-AC says after trial 50 of 200), 10
+    identical returns in a row (a saturated, runaway policy), or a repetition that failed
+    (a non-finite value)."""
     start = max(1, ret.shape[1] // 4)
     below = ret[:, start:] < ZERO_RETURN
+    # the same return to 1e-9 in 10 trials in a row: every action is clipped, so exploration
+    # has no effect any more; ϑ has run away (M6's ‖ϑ‖ > 10³ without the saved agents)
+    frozen = np.abs(np.diff(ret, axis=1)) < 1e-9
     k = min(10, below.shape[1])
-    div = [bool(k and (np.convolve(b, np.ones(k), "valid") >= k).any()) for b in below]
+    div = [
+        bool(k and (np.convolve(b, np.ones(k), "valid") >= k).any())
+        or (f.size >= 9 and bool((np.convolve(f, np.ones(9), "valid") >= 9).any()))
+        for b, f in zip(below, frozen, strict=True)
+    ]
     return (sum(div) + failed) / (len(div) + failed) if len(div) + failed else math.nan
 
 
@@ -282,6 +290,17 @@ def median_iqr(x: np.ndarray) -> str:
         return "never"
     q1, q2, q3 = np.percentile(x, [25, 50, 75])
     return f"{q2:.0f} (IQR {q1:.0f}..{q3:.0f}; {x.size} reps)"
+
+
+def better(a: dict, b: dict) -> str:
+    """Verdict for "a beats b" on the final return: reproduced with non-overlapping 95 %
+    CIs, a tendency when they overlap, differs otherwise."""
+    if a["final"][0] <= b["final"][0]:
+        apart = a["final"][2] < b["final"][1]
+        return "differs (reversed" + (", CIs apart)" if apart else ", but the CIs overlap)")
+    if a["final"][1] > b["final"][2]:
+        return "reproduced"
+    return "tendency only (CIs overlap)"
 
 
 def claims(m: dict, g: dict, gv: dict | None, grad: dict | None, cmd: str) -> list[tuple]:
@@ -536,45 +555,48 @@ def claims(m: dict, g: dict, gv: dict | None, grad: dict | None, cmd: str) -> li
             f"TD-NAC M1 normalised {ntn['t90']} vs unnormalised {nt['t90']} trials; M6 "
             f"{100 * ntn['m6']:.0f} % / {100 * nt['m6']:.0f} %; normalised NAC-LSTD M6 "
             f"{100 * n['m6']:.0f} %",
-            "reproduced" if ntn["t90"] > nt["t90"] and ntn["m6"] == 0 and n["m6"] == 0
+            ("no divergence either way; " + better(nt, ntn) + " that the normalised one is "
+             "slower (return after the budget)") if ntn["m6"] == 0 and n["m6"] == 0
             else "differs", "nac-td, nac-td-norm, nac")  # fmt: skip
     vt = m.get("vac-td")
     if v and vt and n and ntn:
         p1 = welch(v["m1_reps"], vt["m1_reps"])
         p2 = welch(n["m1_reps"], ntn["m1_reps"])
-        ok = v["t90"] < vt["t90"] and n["t90"] < ntn["t90"]
         row(
             "C4.19",
             "LSTD critics learn faster than TD critics (VAC, normalised NAC)",
             "ordering",
             f"M1 VAC {v['t90']} vs TD-VAC {vt['t90']} (Welch p={p1:.2g} on per-rep M1); "
             f"NAC {n['t90']} vs normalised TD-NAC {ntn['t90']} (p={p2:.2g}); final VAC "
-            f"{fmt_ci(v['final'])}, TD-VAC {fmt_ci(vt['final'])}",
-            "reproduced" if ok else "differs",
+            f"{fmt_ci(v['final'])}, TD-VAC {fmt_ci(vt['final'])}, NAC {fmt_ci(n['final'])}, "
+            f"normalised TD-NAC {fmt_ci(ntn['final'])}",
+            f"VAC: {better(v, vt)}; NAC: {better(n, ntn)} (return after the budget; M1 "
+            "misleads for curves that hardly rise)",
             "vac, vac-td, nac, nac-td-norm",
         )
     if vt and nt and ntn:
-        ok = max(nt["final"][0], ntn["final"][0]) > vt["final"][0]
         row(
             "C4.20",
             "with a TD critic the natural gradient is better (TD-NAC > TD-VAC)",
             "ordering",
             f"final TD-NAC {fmt_ci(nt['final'])}, normalised TD-NAC {fmt_ci(ntn['final'])}, "
             f"TD-VAC {fmt_ci(vt['final'])}; M1 {nt['t90']}, {ntn['t90']}, {vt['t90']}",
-            "reproduced" if ok else "differs",
+            better(nt if nt["final"][0] >= ntn["final"][0] else ntn, vt),
             "nac-td, nac-td-norm, vac-td",
         )
     if v and n:
         p = welch(v["ret"][:, -max(1, v["trials"] // 10):].mean(1),
                   n["ret"][:, -max(1, n["trials"] // 10):].mean(1))  # fmt: skip
-        ok = v["final"][0] > n["final"][0] or v["t90"] < n["t90"]
         row(
             "C4.21",
             "VAC outperforms NAC in simulation",
             "ordering",
             f"final VAC {fmt_ci(v['final'])} vs NAC {fmt_ci(n['final'])} (Welch p={p:.2g}); "
             f"M1 {v['t90']} vs {n['t90']} trials",
-            "reproduced" if ok else "differs",
+            "final return: "
+            + better(v, n)
+            + "; learning speed (M1): "
+            + ("VAC faster" if v["t90"] < n["t90"] else "VAC not faster"),
             "vac, nac",
         )
     st, sl = m.get("sac-td"), m.get("sac-lstd")
@@ -583,8 +605,7 @@ def claims(m: dict, g: dict, gv: dict | None, grad: dict | None, cmd: str) -> li
             f"M1 LSTD {sl['t90']} vs TD {st['t90']} trials "
             f"(p={welch(sl['m1_reps'], st['m1_reps']):.2g});"
             f" final LSTD {fmt_ci(sl['final'])}, TD {fmt_ci(st['final'])}",
-            "reproduced" if sl["t90"] < st["t90"] or sl["final"][0] > st["final"][0]
-            else "differs", "sac-td, sac-lstd")  # fmt: skip
+            better(sl, st), "sac-td, sac-lstd")  # fmt: skip
     vg = m.get("vgbp-lstd")
     if v and vg:
         r4 = (
@@ -673,9 +694,20 @@ NOTES = [
     "same for both critics, A₀ = 10⁻³ I for LSTD) come from a short one-seed tuning.",
     "- ψ, the Fisher estimate and the actor step use the unclipped action (Appendix "
     "A-1-2); the reward penalises the clipped one (the environment's).",
-    "- Setup claims (C4.12, C4.13, C4.23–C4.25, C8.3–C8.5) need runs on the `setup` twin "
-    "(`lrsel mismatch pendulum-swingup --agent vac-lstd,nac-lstd --eval setup` works with "
-    "these agents unchanged); they are not in this budget.",
+    "- The arm (not in the thesis; our defaults in tasks/arm-regulator.toml), one seed, 50 "
+    "trials each (`lrsel run arm-regulator --agent NAME --trials 50 --seed 0`, run by hand, "
+    "not by this script): mean return of trials 1–5 → 41–45 → 46–50 with zero action at "
+    "−50000 and the exploring ϑ = 0 policy near −43000: `nac-td` (normalised) −59737 → "
+    "−22549 → −18601, `sac` −55755 → −39413 → −30982 learn; `vac-lstd` (−41872 → −42663), "
+    "`vac-td` (−47245 → −42728) and `nac-lstd` (−51831 → −50982) do not learn in 50 "
+    "trials. `vac-lstd` with α_a = 10⁻³ reaches −26000 in some trials but oscillates.",
+    "- Setup: `vac-setup` and `nac-setup` learn from scratch on lrsel's `setup` twin of the "
+    "pendulum (friction, gearbox inertia, one-step delay, finite-difference velocity, "
+    "faults, reward from the sensors); the delay is present as in the thesis' VAC/NAC "
+    "setup runs. lrsel has no model observer and no trial abort/rollback (4-2-5), so "
+    "those are absent. VGBP's setup claims (C8.3–C8.5) need `setup-predicted` runs, not "
+    "done here. `lrsel mismatch pendulum-swingup --agent vac-lstd,nac-lstd` works with "
+    "these agents unchanged.",
 ]
 
 
@@ -712,7 +744,8 @@ def write_doc(root: Path, doc: Path, all_studies: list[Study], args) -> None:
         "trials), and the 95 % band time; M2 = final return; M4 = first trial from which the"
         " success flag (|θ| < 0.1 over the last 0.5 s) holds for 5 trials; M5 = greedy "
         "swings; M6 = divergence (10 trials in a row below the zero-action return "
-        f"{ZERO_RETURN} after the first quarter of the trials, or a failed repetition); "
+        f"{ZERO_RETURN} after the first quarter of the trials, 10 identical returns in a row "
+        "— every action clipped, ϑ run away — or a failed repetition); "
         "M7 = actor updates per trial; M8 = angle spread.",
         "",
         "| claim | thesis | thesis value | measured | verdict | command → study |",
