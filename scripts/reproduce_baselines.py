@@ -36,7 +36,7 @@ from lrsel.agents import AGENTS, Agent, agent_class
 from lrsel.analysis import learning_summary, mean_ci, read_repetitions
 from lrsel.experiment import RunConfig, run_experiment
 from lrsel.plotting import plot_runs
-from lrsel.records import atomic_write_text
+from lrsel.records import atomic_write_text, write_json
 from lrsel.spec import load_spec
 from lrsel.variants import resolve_variant
 
@@ -584,7 +584,7 @@ def main() -> None:
         plot_runs(curves, figures / "baselines_pendulum.png", names,
                   title="pendulum swing-up: every agent (nominal)")  # fmt: skip
         plot_smoothed(curves, names, figures / "baselines_pendulum_smoothed.png")
-    atomic_write_text(args.out / "results.json", json.dumps(measured, indent=2, default=float))
+    write_json(args.out / "results.json", measured)  # strict JSON: null for NaN/inf
     counts = {k: getattr(args, k) for k in ("reps", "trials", "setup_reps", "setup_trials")}
     write_report(measured, Path("docs/results/baselines.md"), counts)
     print("wrote docs/results/baselines.md")

@@ -39,7 +39,7 @@ from lrsel.experiment import RunConfig, run_experiment, run_repetition
 from lrsel.features import RbfGrid
 from lrsel.hessians import H2, Asp, Bfgs, GaussNewton, Hmdp, eigen_summary
 from lrsel.policies import GaussianPolicy
-from lrsel.records import atomic_write_text
+from lrsel.records import write_json
 from lrsel.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -55,7 +55,7 @@ def stored(path: Path, compute):
     print(f"== {path.stem}", flush=True)
     data = compute()
     path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(path, json.dumps(data, indent=1))
+    write_json(path, data, indent=1)  # strict JSON: null for NaN/inf
     return data
 
 
