@@ -414,11 +414,11 @@ def run_all(args: argparse.Namespace) -> None:
             run_mismatch(plan, folder, quiet=True)
 
 
-def commit_of_code() -> str:
+def commit_of_code(*paths: str) -> str:
+    """The short commit of HEAD, or of the last commit that changed ``paths``."""
+    command = ["git", "log", "-1", "--format=%h", "HEAD", "--", *paths]
     try:
-        out = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True
-        )
+        out = subprocess.run(command, capture_output=True, text=True, check=True)
         return out.stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
@@ -483,7 +483,9 @@ def report(args: argparse.Namespace) -> None:
         "predictor) and on `delay`. VGBP-LSTD also relearns on `setup` and `delay` with its "
         "learned process model as the predictor (`predictor=model`), as the thesis did on its "
         "setup. The actor-critic agents (C4.12, C4.23–C4.25) ran on `setup` with the delay: "
-        "the thesis removed it for VGBP only.",
+        "the thesis removed it for VGBP only. Their code is that of commit "
+        f"`{commit_of_code('lrsel/agents/actor_critic.py')}` (the last change to "
+        "`lrsel/agents/actor_critic.py`) with the task files' defaults.",
         "",
         "| thesis | measured | verdict | rule |",
         "|---|---|---|---|",
