@@ -314,17 +314,39 @@ def ac_verdicts(ac: dict, folders: dict[str, Path]) -> list[tuple[str, ...]]:
     vac = {v: ac.get(("vac-lstd", v)) for v in ("nominal", "setup")}
     nac = {v: ac.get(("nac-lstd", v)) for v in ("nominal", "setup")}
     rows = []
+
+    def successes(agent: str, variant: str) -> tuple[int, int, int]:
+        """(repetitions with a successful trial, with the top reached, repetitions)."""
+        folder = folders.get(f"{agent}+ac")
+        curves = rep_curves(folder, variant) if folder else []
+        return (
+            sum(bool(c[:, 2].any()) for c in curves),
+            sum(bool(c[:, 3].any()) for c in curves),
+            len(curves),
+        )
+
+    def m1(agent: str, d: dict, variant: str) -> float:
+        """M1 in s; infinite where no repetition ever balanced (a flat curve's 90 % time is
+        not a convergence time)."""
+        return _m1_m2(d[variant])[0] if successes(agent, variant)[0] else math.inf
+
     if vac["setup"]:
         m1n, m2n, *_ = _m1_m2(vac["nominal"])
         m1s, m2s, *_ = _m1_m2(vac["setup"])
         ratio = m1s / m1n if m1n > 0 else math.nan
+        ok_s, top_s, n_s = successes("vac-lstd", "setup")
+        ok_n, _, n_n = successes("vac-lstd", "nominal")
+        ok = ratio >= 1.5 and ok_s == n_s
         rows.append((
             "C4.12 VAC on the setup needs ≈3 min to converge; in simulation a swing-up is "
             "learned in a third of the time (4-2-5, Fig. 4-7)",
             f"`vac-lstd` {twin}: M1 (90 % after) {m1s:.0f} s vs {m1n:.0f} s nominal, ratio "
-            f"{ratio:.2f}; final return {m2s:.0f} vs {m2n:.0f}",
-            ("reproduced" if ratio >= 1.5 else "differs") + " (new row)",
-            "setup M1 at least 1.5× nominal (the thesis: 3 min vs 1–2 min)",
+            f"{ratio:.2f}; final return {m2s:.0f} vs {m2n:.0f}; repetitions with a successful "
+            f"(balanced) trial {ok_s}/{n_s} on `setup` ({top_s}/{n_s} reached the top) vs "
+            f"{ok_n}/{n_n} nominal",
+            ("reproduced" if ok else "differs") + " (new row)",
+            "setup M1 at least 1.5× nominal (the thesis: 3 min vs 1–2 min) and every setup "
+            "repetition balances at some trial",
         ))  # fmt: skip
     else:
         rows.append((
@@ -346,7 +368,7 @@ def ac_verdicts(ac: dict, folders: dict[str, Path]) -> list[tuple[str, ...]]:
 
         s_set, s_nom = spread(setup_c), spread(nom_c)
         trials = len(setup_c[0]) if setup_c else 0
-        ok = (sum(found) < len(found)) and s_set > s_nom
+        halves = [sum(found) < len(found), s_set > s_nom]
         rows.append((
             "C4.23 NAC on the setup: more fluctuation, and not every run finds a swing-up "
             "within 7.5 min (4-3-1, Fig. 4-11)",
@@ -354,7 +376,8 @@ def ac_verdicts(ac: dict, folders: dict[str, Path]) -> list[tuple[str, ...]]:
             f"successful trial (balanced over the last 0.5 s; {sum(top)}/{len(top)} reached the "
             f"top); std of returns over the last third of the trials {s_set:.0f} vs "
             f"{s_nom:.0f} nominal",
-            ("reproduced" if ok else "differs") + " (new row)",
+            ("reproduced" if all(halves) else "partly" if any(halves) else "differs")
+            + " (new row)",
             "not every repetition succeeds within the trials run (the thesis: 150) and the "
             "setup's late-trial spread is larger",
         ))  # fmt: skip
@@ -364,15 +387,16 @@ def ac_verdicts(ac: dict, folders: dict[str, Path]) -> list[tuple[str, ...]]:
             "`nac-lstd` protocol not finished", "not measured", "—",
         ))  # fmt: skip
     if vac["setup"] and nac["setup"]:
-        r_v = _m1_m2(vac["setup"])[0] / _m1_m2(vac["nominal"])[0]
-        r_n = _m1_m2(nac["setup"])[0] / _m1_m2(nac["nominal"])[0]
+        r_v = m1("vac-lstd", vac, "setup") / m1("vac-lstd", vac, "nominal")
+        r_n = m1("nac-lstd", nac, "setup") / m1("nac-lstd", nac, "nominal")
         m2v, m2n = _m1_m2(vac["setup"])[1], _m1_m2(nac["setup"])[1]
         ok = r_n > r_v and m2v > m2n
         rows.append((
             "C4.24 NAC suffers more from the setup than VAC; VAC beats NAC on the setup "
             "(4-3-1, 9-1-1)",
             f"{twin}: M1 setup/nominal `nac-lstd` {r_n:.2f} vs `vac-lstd` {r_v:.2f}; final "
-            f"return on `setup` `vac-lstd` {m2v:.0f} vs `nac-lstd` {m2n:.0f}",
+            f"return on `setup` `vac-lstd` {m2v:.0f} vs `nac-lstd` {m2n:.0f} (inf: no setup "
+            "repetition ever balanced, so no convergence time)",
             ("reproduced" if ok else "differs") + " (new row)",
             "NAC's M1 ratio larger and VAC's setup final return higher",
         ))  # fmt: skip
@@ -380,7 +404,7 @@ def ac_verdicts(ac: dict, folders: dict[str, Path]) -> list[tuple[str, ...]]:
         for name, d in (("vac-lstd", vac), ("nac-lstd", nac)):
             m1n, m2n, lon, hin = _m1_m2(d["nominal"])
             m1s, m2s, los, his = _m1_m2(d["setup"])
-            worse = m1s > m1n and his < lon
+            worse = m1(name, d, "setup") > m1(name, d, "nominal") and his < lon
             ok &= worse
             parts.append(
                 f"`{name}` M1 {m1s:.0f} s vs {m1n:.0f} s, final {m2s:.0f} ({los:.0f} .. "
@@ -391,7 +415,8 @@ def ac_verdicts(ac: dict, folders: dict[str, Path]) -> list[tuple[str, ...]]:
             "9-1-1)",
             f"{twin}: " + "; ".join(parts),
             ("reproduced" if ok else "differs") + " (new row)",
-            "M1 larger and the final-return CIs (setup below nominal) not overlapping, for both",
+            "M1 larger (never converged where no setup repetition balances) and the "
+            "final-return CIs (setup below nominal) not overlapping, for both",
         ))  # fmt: skip
     else:
         rows.append((
