@@ -543,8 +543,10 @@ def report(args: argparse.Namespace) -> None:
             "Not rerun in this regeneration (CPU budget). The previous tables and figures "
             f"(VGBP agents, 5 repetitions of 80 trials) are in `git show {PREVIOUS}:"
             "docs/results/mismatch.md`; rerun with `python scripts/reproduce_mismatch.py "
-            "--tasks arm-regulator`.",
+            "--tasks arm-regulator`. Its figures below are those files, from that run.",
         ]
+        for png in sorted((docs / "figures").glob("mismatch_arm-regulator_scan_*.png")):
+            lines += ["", f"![{png.stem} ({PREVIOUS}, 5 repetitions)](figures/{png.name})"]
     (docs / "mismatch.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {docs / 'mismatch.md'}")
 
