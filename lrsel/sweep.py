@@ -30,7 +30,6 @@ numbers), so differences between points are not differences of luck.
 from __future__ import annotations
 
 import csv
-import dataclasses
 import itertools
 import math
 import re
@@ -342,18 +341,10 @@ def point_folder(out: Path, agent: str, variant: str, values: Mapping[str, Any])
 
 
 def _run_config(sweep: Sweep, agent: str, params: dict, variant: str) -> RunConfig:
-    extra = {}
-    if sweep.eval_trials:
-        names = {f.name for f in dataclasses.fields(RunConfig)}
-        if not {"eval_every", "eval_trials"} <= names:
-            raise UserError(
-                "--eval-trials needs greedy evaluation in the run loop, which this lrsel "
-                "version does not have yet"
-            )
-        extra = {"eval_every": sweep.eval_every, "eval_trials": sweep.eval_trials}
     return RunConfig(
-        sweep.task, agent, params, variant, sweep.trials, sweep.reps, sweep.seed, **extra
-    )
+        sweep.task, agent, params, variant, sweep.trials, sweep.reps, sweep.seed,
+        eval_every=sweep.eval_every, eval_trials=sweep.eval_trials,
+    )  # fmt: skip
 
 
 def plan(sweep: Sweep, out: Path) -> list[Point]:
