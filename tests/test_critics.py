@@ -311,6 +311,45 @@ def test_lstdq_equals_direct_least_squares_solution():
         np.testing.assert_allclose(c.w, sol[f.n_features :], rtol=1e-8, atol=1e-10)
 
 
+def test_lstdq_with_a_prior_of_its_own_on_w_equals_the_direct_solution():
+    # A₀ = diag(q I, q_w I) (q_w, the damping of the natural gradient) against a direct
+    # solve of eqs 2-58 … 2-63 and 4-10 with that A₀, b₀ ≠ 0 on both blocks
+    f = RbfGrid([-1, -1], [1, 1], [3, 3])
+    n_w, gamma, lam, q, q_w = 4, 0.97, 0.6, 1e-3, 30.0
+    nc = f.n_features
+    n = nc + n_w
+    b0 = RNG.normal(size=n)
+    crit = {
+        m: LstdQCritic(f, n_w, gamma=gamma, lam=lam, q=q, q_w=q_w, b0=b0, mode=m)
+        for m in ("per_step", "batched")
+    }
+    A0 = np.diag(np.r_[np.full(nc, q), np.full(n_w, q_w)])
+    np.testing.assert_allclose(crit["per_step"].w, b0[nc:] / q_w)  # θ₀ = A₀⁻¹ b₀
+    A, b = A0.copy(), b0.copy()
+    for trial in range(3):
+        e = np.zeros(n)
+        for s, r, s2, term in trajectory(f, 60, terminal_every=30):
+            psi = 20.0 * RNG.normal(size=n_w)  # the arm's scale: ψ ∝ 1/σ, σ = 0.05
+            hat = np.r_[f(s), psi]
+            tilde = np.r_[np.zeros(nc) if term else f(s2), np.zeros(n_w)]
+            e = lam * e + hat
+            A = A + np.outer(e, hat - gamma * tilde)
+            b = b + e * r
+            for c in crit.values():
+                c.observe(s, r, s2, term, psi=psi)
+        for c in crit.values():
+            c.end_trial()
+        if trial == 1:
+            A, b = 0.9 * A + 0.1 * A0, 0.9 * b
+            for c in crit.values():
+                c.forget(0.9)
+    sol = np.linalg.solve(A, b)
+    for c in crit.values():
+        c.solve()
+        np.testing.assert_allclose(c.theta, sol[:nc], rtol=1e-8, atol=1e-10)
+        np.testing.assert_allclose(c.w, sol[nc:], rtol=1e-8, atol=1e-10)
+
+
 def test_lstdq_recovers_the_natural_gradient_of_a_gaussian_bandit():
     # one state, γ = 0, reward -(a - a*)², a ~ N(μ, σ²), ψ = (a - μ)/σ²:
     # natural gradient F⁻¹ ∂J/∂μ = σ² · (-2 (μ - a*)) (eq 2-55)

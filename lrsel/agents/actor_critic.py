@@ -45,6 +45,12 @@ Choices the thesis leaves open, documented here:
 * a zero w (the first step) fails the test; no minimum number of steps between updates;
 * η_c of the TD versions forgets w and its trace only (``TdQCritic.forget``);
 * NAC's A₀ and ε_angle are VAC's (10⁻³ I, 1°);
+* ``q_w`` (ours; default: q, the thesis' A₀ = qI) gives LSTD-Q's w block its own prior
+  q_w I (:class:`lrsel.critics.LstdQCritic`). The natural gradient w = F⁻¹∇J is large along
+  the directions of F the trajectories hardly excite; with one A₀ = 10⁻³ I the arm's (4-D,
+  81 RBFs, ψ ∝ 1/σ = 20/N m) w puts ~99.7 % of its norm there, so NAC's normalised step
+  barely moves μ on the visited states (docs/results/actor-critic-arm.md). VAC's F w
+  cancels those directions (the thesis' 4-14, 4-15) and needs no damping;
 * SAC's parameters are not in the thesis. Ours on the pendulum (α_a = 0.005, α_c = 0.2,
   λ = 0.95) come from 10 one-seed runs of 40–60 trials: with TD-VAC's α_a = 0.05 the policy
   improves for ~10 trials and then drifts away (the step α δ ε φ is a random walk where the
@@ -101,7 +107,11 @@ GRADIENT_PARAMS = {
     "record_gradients": Bool(False, "keep every tested gradient estimate (agent.gradients)"),
 }  # fmt: skip
 
-LSTDQ_PARAMS = {"q": Float(1e-3, "A0 = q I, the LSTD-Q initialisation", 0.0, above=True)}
+LSTDQ_PARAMS = {
+    "q": Float(1e-3, "A0 = q I, the LSTD-Q initialisation", 0.0, above=True),
+    "q_w": Float(0.0, "ours: A0's w block q_w I, a damping of the natural gradient (0: q, "
+                 "the thesis' A0 = q I)", 0.0),
+}  # fmt: skip
 TDQ_PARAMS = {"alpha_c": Float(0.1, "critic learning rate α_c", 0.0, above=True)}
 VANILLA_PARAMS = {"eta_F": Float(0.9, "Fisher-matrix forgetting factor η_F", 0.0, 1.0)}
 NATURAL_PARAMS = {"normalise": Bool(True, "step on w/‖w‖ (eq 4-17) instead of w")}
@@ -341,7 +351,7 @@ class LstdQActorCritic(PolicyGradientActorCritic):
         p = self.p
         return LstdQCritic(
             self.critic_features, self.policy.n_params, self.task.discount, p["lam"], p["q"],
-            mode="per_step", cond_warn=None,
+            q_w=p["q_w"] or None, mode="per_step", cond_warn=None,
         )  # fmt: skip
 
 

@@ -18,15 +18,25 @@ It is built from the same parts as :class:`lrsel.critics.LstdCritic` — an
 :class:`lrsel.critics.LstdSystem` on ``n_c + n_w`` unknowns and the state-value reading
 ``V(s) = θᵀφ_c(s)`` of :class:`lrsel.critics.LinearValue` — but it is not a state-value
 critic: its ``observe`` needs ψ. ``V(s)`` is also Q at the policy mean, where ψ = 0.
+
+``q_w`` (ours, not in the thesis) gives the w block its own prior, ``A₀ = diag(q I, q_w I)``:
+a Tikhonov damping of the natural gradient w ≈ (N F + q_w I)⁻¹(…) where the thesis' A₀ = qI
+is negligible against the ψ block (ψ ∝ 1/σ; on the arm σ = 0.05 N m, so ψψᵀ is 400 times the
+pendulum's for the same q). It is computed without a second system: the critic runs on
+``[φ_c; c ψ]`` with ``c = √(q/q_w)`` and the usual ``A₀ = qI`` and reports ``w = c w'``. With
+``D = diag(I, cI)`` the statistics are ``D (Σ e uᵀ) D + qI = D (Σ e uᵀ + diag(qI, q_w I)) D``
+and ``b' = D b``, so ``[θ; w'] = D⁻¹ [θ; w]`` exactly, forgetting (eq 4-10) included.
+``q_w = q`` (the default) is the thesis' critic, unchanged bit for bit.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import numpy as np
 
-from lrsel.checks import as_int, as_scalar, as_unit, as_vector
+from lrsel.checks import as_int, as_positive, as_scalar, as_unit, as_vector
 from lrsel.critics.base import LinearValue, TraceDecay, trace_factor
 from lrsel.critics.lstd import LstdStatistics, LstdSystem
 from lrsel.features.base import Features
@@ -51,6 +61,8 @@ class LstdQCritic(LstdStatistics, LinearValue):
         ``A₀ = q I``, default 1e-3 (section 4-2-2).
     b0:
         ``b₀``, scalar or ``(n_c + n_w,)``, default 0.
+    q_w:
+        ``A₀``'s w block ``q_w I`` (``> 0``), default ``None``: q (module docstring).
     mode:
         ``"per_step"`` (θ and w after every step, by Sherman–Morrison; what the angle test of
         Algorithm 4.1 needs) or ``"batched"`` (solved every ``block_trials`` trials).
@@ -69,6 +81,7 @@ class LstdQCritic(LstdStatistics, LinearValue):
         lam: float = 0.6,
         q: float = 1e-3,
         b0: np.ndarray | float = 0.0,
+        q_w: float | None = None,
         mode: Literal["per_step", "batched"] = "per_step",
         trace_decay: TraceDecay = "lambda",
         block_trials: int = 1,
@@ -85,7 +98,14 @@ class LstdQCritic(LstdStatistics, LinearValue):
         self._decay = trace_factor(self.gamma, self.lam, trace_decay)
         self.mode = mode
         self.block_trials = as_int(block_trials, "block_trials", minimum=1)
+        q = as_positive(q, "q")
+        q_w = q if q_w is None else as_positive(q_w, "q_w")
+        # ψ's scale c = √(q/q_w): w' = w/c is solved with A₀ = qI (module docstring)
+        self.psi_scale = 1.0 if q_w == q else math.sqrt(q / q_w)
         n = self.n_features + self.n_w
+        if self.psi_scale != 1.0:
+            b0 = np.array(np.broadcast_to(np.asarray(b0, dtype=float), (n,)))
+            b0[self.n_features :] *= self.psi_scale  # b₀' = D b₀
         self.system = LstdSystem(n, q, b0, mode == "per_step", buffer_rows, cond_warn)
         self.trace = np.zeros(n)
         self._hat = np.zeros(n)
@@ -100,7 +120,8 @@ class LstdQCritic(LstdStatistics, LinearValue):
     @property
     def w(self) -> np.ndarray:
         """Advantage weights w ``(n_w,)``: the natural gradient estimate (eq 2-55)."""
-        return self.system.theta[self.n_features :]
+        w = self.system.theta[self.n_features :]
+        return w if self.psi_scale == 1.0 else self.psi_scale * w
 
     def advantage(self, psi: np.ndarray) -> float:
         """ψᵀw for compatible features ψ ``(n_w,)``."""
@@ -121,7 +142,10 @@ class LstdQCritic(LstdStatistics, LinearValue):
         nc = self.n_features
         hat, e, u = self._hat, self.trace, self._u
         hat[:nc] = phi
-        hat[nc:] = psi
+        if self.psi_scale == 1.0:
+            hat[nc:] = psi
+        else:
+            np.multiply(psi, self.psi_scale, out=hat[nc:])
         e *= self._decay
         e += hat
         u[:] = hat
