@@ -1,0 +1,52 @@
+"""Summarise actor-critic runs on the arm: zero-action return, first-5 and last-10 means.
+
+Usage: ``python scripts/arm_ac_summary.py RUN_FOLDER [RUN_FOLDER ...]`` prints one markdown
+row per run folder (agent, trials x reps, zero-action return, mean return of the first 5 and
+of the last 10 trials over all repetitions with the range of the repetitions' last-10 means,
+mean steps and terminations of the last 10 trials). The evidence table of
+docs/results/actor-critic-arm.md is made with it.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections import defaultdict
+
+import numpy as np
+
+from lrsel.experiment import zero_action_returns
+from lrsel.results import load_runs, run_info
+
+
+def summary_row(folder: str) -> str:
+    rows = load_runs([folder])
+    info = run_info(rows[0]["run"]) if rows else {}
+    by_rep: dict[int, list[tuple[int, float, int, int]]] = defaultdict(list)
+    for r in rows:
+        by_rep[r["rep"]].append((r["trial"], r["return"], r["steps"], r["terminated"]))
+    reps = sorted(by_rep)
+    curves = np.array([[x[1] for x in sorted(by_rep[k])] for k in reps])
+    steps = np.array([[x[2] for x in sorted(by_rep[k])] for k in reps])
+    term = np.array([[x[3] for x in sorted(by_rep[k])] for k in reps])
+    agent = rows[0]["agent"]
+    task = rows[0]["task"]
+    zero = float(np.mean(zero_action_returns(task, rows[0]["variant"])))
+    first5, last10 = curves[:, :5].mean(), curves[:, -10:].mean()
+    per_rep = curves[:, -10:].mean(axis=1)
+    del info
+    return (
+        f"| `{agent}` | {curves.shape[1]} × {len(reps)} | {zero:.0f} | {first5:.0f} | "
+        f"{last10:.0f} | {per_rep.min():.0f} … {per_rep.max():.0f} | "
+        f"{steps[:, -10:].mean():.0f} | {term[:, -10:].mean():.2f} |"
+    )
+
+
+HEADER = (
+    "| agent | trials × reps | zero action | first 5 | last 10 | last 10, per rep (min … max)"
+    " | steps, last 10 | terminated, last 10 |\n|---|---|---|---|---|---|---|---|"
+)
+
+if __name__ == "__main__":
+    print(HEADER)
+    for folder in sys.argv[1:]:
+        print(summary_row(folder))
