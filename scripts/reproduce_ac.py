@@ -694,13 +694,11 @@ NOTES = [
     "same for both critics, A₀ = 10⁻³ I for LSTD) come from a short one-seed tuning.",
     "- ψ, the Fisher estimate and the actor step use the unclipped action (Appendix "
     "A-1-2); the reward penalises the clipped one (the environment's).",
-    "- The arm (not in the thesis; our defaults in tasks/arm-regulator.toml), one seed, 50 "
-    "trials each (`lrsel run arm-regulator --agent NAME --trials 50 --seed 0`, run by hand, "
-    "not by this script): mean return of trials 1–5 → 41–45 → 46–50 with zero action at "
-    "−50000 and the exploring ϑ = 0 policy near −43000: `nac-td` (normalised) −59737 → "
-    "−22549 → −18601, `sac` −55755 → −39413 → −30982 learn; `vac-lstd` (−41872 → −42663), "
-    "`vac-td` (−47245 → −42728) and `nac-lstd` (−51831 → −50982) do not learn in 50 "
-    "trials. `vac-lstd` with α_a = 10⁻³ reaches −26000 in some trials but oscillates.",
+    "- The arm (not in the thesis; our defaults in tasks/arm-regulator.toml, not run by "
+    "this script): all five actor-critics learn there, 3 repetitions each, in "
+    "[actor-critic-arm.md](actor-critic-arm.md), with why the earlier defaults of "
+    "`vac-lstd`, `vac-td` (actor steps ~10× too large for the arm's vanilla gradient) and "
+    "`nac-lstd` (an undamped natural gradient, `q_w`) did not.",
     "- Setup: `vac-setup` and `nac-setup` learn from scratch on lrsel's `setup` twin of the "
     "pendulum (friction, gearbox inertia, one-step delay, finite-difference velocity, "
     "faults, reward from the sensors); the delay is present as in the thesis' VAC/NAC "
