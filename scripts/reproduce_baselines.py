@@ -164,10 +164,30 @@ def metrics(run_dir: Path, trials: int | None = None, variant: str = "nominal") 
         "steady_trials": [steady_trial(x) for x in reps["success"]],
         "per_rep_final": ret[:, -tail:].mean(axis=1).tolist(),
         "per_rep_m1": [per_rep_m1(x) for x in ret],
+        "speed_up_trial": steepest_rise(curve),
     }
+    if "reached_top" in reps:
+        s["first_top"] = [first_true(x) for x in reps["reached_top"]]
     if any(run_dir.glob("rep-*.agent")) and trials is None:
         s["swings"] = greedy_swings(run_dir, variant)
     return s
+
+
+def first_true(flags: np.ndarray) -> int | None:
+    """M3: the first trial (1-based) whose flag is set (the pendulum reached the top), or
+    None if it never was."""
+    hit = np.flatnonzero(np.asarray(flags) > 0.5)
+    return int(hit[0]) + 1 if hit.size else None
+
+
+def steepest_rise(curve: np.ndarray, window: int = 5) -> int:
+    """The trial (1-based) at which the ``window``-trial moving mean of the mean curve rises
+    the most from one trial to the next: where learning "speeds up" (C6.3). The moving mean
+    over trials k−window+1..k is attributed to trial k."""
+    if len(curve) <= window:
+        return 1
+    moving = np.convolve(curve, np.ones(window) / window, mode="valid")
+    return int(np.argmax(np.diff(moving))) + window + 1
 
 
 def per_rep_m1(x: np.ndarray) -> int:
@@ -256,13 +276,25 @@ def claims(m: dict[str, dict]) -> list[tuple[str, str, str, str]]:
             "M2(mlac) ≥ every other M2, Welch p < 0.05 against the best other",
         ))  # fmt: skip
     if llr:
+        tops = [t for t in llr.get("first_top") or [] if t is not None]
+        never = len(llr.get("first_top") or []) - len(tops)
+        m3 = float(np.median(tops)) if tops else float("nan")
+        speed = llr["speed_up_trial"]
+        fast = 12.5 <= m3 <= 37.5 and speed >= 20
         rows.append((
-            "C6.3 VGBP-LLR speeds up after ≈25 trials and converges after ≈3 min (60 trials)",
-            f"90 % after {t_min(llr['trials_to_90pct'])}, 95 % band after "
-            f"{t_min(llr['band_trial'])}; "
-            f"steady swing-up (M4) per repetition: {llr['steady_trials']}",
-            within(60, llr),
-            "either M1 within ±50 % of 60 trials (M3 not recorded: per-step states are not kept)",
+            "C6.3 VGBP-LLR speeds up after ≈25 trials (reaches the top but cannot yet "
+            "stabilise) and converges after ≈3 min (60 trials)",
+            f"M3 (first trial at the top) median {m3:.0f}, per repetition "
+            f"{sorted(tops)}{f', never in {never}' if never else ''}; the 5-trial moving mean "
+            f"rises most at trial {speed}; 90 % after {t_min(llr['trials_to_90pct'])}, "
+            f"95 % band after {t_min(llr['band_trial'])}; steady swing-up (M4) per "
+            f"repetition: {llr['steady_trials']}",
+            ("reproduced" if fast and within(60, llr) != "differs" else
+             "partly: speed-up as stated, convergence differs" if fast else
+             "partly: convergence as stated, speed-up differs"
+             if within(60, llr) != "differs" else "differs"),
+            "M3 median within ±50 % of 25 trials and the steepest rise of the 5-trial moving "
+            "mean at or after trial 20; and either M1 within ±50 % of 60 trials",
         ))  # fmt: skip
     if ml and llr:
         rows.append((
