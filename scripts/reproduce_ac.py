@@ -7,7 +7,11 @@ kept and running the script again continues the others):
   Table 4-3:        VAC with η_F ∈ {0, 0.999, 1} and their tuned parameters (0.9 = vac);
   divergence:       unnormalised NAC (α_a = 1e-6, 0.3; η_c = 0), unnormalised TD-NAC with
                     η_c ∈ {0.5, 0.95};
-  Fig. 4-8:         one trial of VAC at ϑ = 0 without actor updates, n seeds, every gradient.
+  Fig. 4-8:         one trial of VAC at ϑ = 0 without actor updates, n seeds, every gradient;
+  setup (C4.12, C4.23-C4.25, C8.3-C8.5): VAC and NAC on the `setup` twin, VGBP-LSTD on it
+                    with predictor=model;
+  vac-sweep:        C8.6-C8.11, a one-at-a-time VAC sweep (lrsel.sweep; VAC_SWEEP) at
+                    --sweep-reps x --sweep-trials.
 
     python scripts/reproduce_ac.py                # the budget run: see --reps/--trials
     python scripts/reproduce_ac.py --full         # the thesis' 48 x 200 (20 for sweeps)
@@ -31,9 +35,9 @@ from lrsel.agents import Agent, agent_class
 from lrsel.analysis import read_repetitions
 from lrsel.experiment import RunConfig
 from lrsel.jobs import Job, JobRunner
-from lrsel.plotting import plot_runs
 from lrsel.runs import Run, write_summary
 from lrsel.spec import load_spec
+from lrsel.sweep import Sweep, run_sweep
 
 PEND = "pendulum-swingup"
 ROOT = Path(__file__).resolve().parent.parent
@@ -74,8 +78,19 @@ def studies(a: argparse.Namespace) -> list[Study]:
         Study("nac-td-etac0.95", "nac-td", DT, DR, {"eta_c": "0.95"}, save_agents=True),
     ]  # fmt: skip
     out += [
-        Study("vac-setup", "vac-lstd", T, R, variant="setup"),
+        Study("vac-setup", "vac-lstd", T, R, variant="setup", save_agents=True),
         Study("nac-setup", "nac-lstd", T, R, variant="setup"),
+        # C8.3-C8.5: VGBP-LSTD on the same twin with its learned model as the predictor
+        # of the delayed state, as the thesis ran it on its setup (6-7-1)
+        Study(
+            "vgbp-setup",
+            "vgbp-lstd",
+            T,
+            R,
+            {"predictor": "model"},
+            save_agents=True,
+            variant="setup",
+        ),
     ]
     table_4_3 = {"0": ("0.6", "0.99", "0.2"), "0.999": ("0.6", "0.99", "0.1"),
                  "1": ("0.8", "0.90", "0.2")}  # fmt: skip
@@ -99,6 +114,187 @@ def run_study(s: Study, root: Path, workers: int) -> dict:
     if outcome.failures:
         print(f"   {len(outcome.failures)} failed repetitions", flush=True)
     return write_summary(run)
+
+
+# -- chapter 8-1: the one-at-a-time VAC sweep (C8.6-C8.11) --------------------------------
+SWEEP_NAME = "vac-sweep"
+VAC_SWEEP = {
+    "q": ("0.0001", "0.001", "0.01"),  # C8.6: the thesis' interval [1e-4, 1e-2]
+    "lam": ("0.6", "0.8", "0.85"),  # C8.7: [0.6, 0.85]; 0.8 is Table 4-3's other λ
+    "eta_c": ("0.9", "0.95", "0.99", "1"),  # C8.8
+    "policy_init": ("zero", "uniform"),  # C8.9: random ϑ₀
+    "angle_eps_deg": ("1", "5"),  # C8.10
+    "alpha_a": ("0.1", "0.2", "0.3", "0.9"),  # C8.11: Table 4-3's 0.1-0.3, and ×3 (×1/3 = 0.1)
+}
+"""The swept values; every other parameter keeps the task file's tuned value (the base
+point: q = 1e-3, λ = 0.6, η_c = 0.99, ϑ₀ = 0, ε_angle = 1°, α_a = 0.3, η_F = 0.9)."""
+TUNING_KEYS = ("alpha_a", "lam", "eta_c", "q")  # C8.11 compares these (η_F: C4.10/C4.11)
+
+
+def vac_sweep(reps: int, trials: int) -> Sweep:
+    return Sweep(PEND, ("vac-lstd",), grid=VAC_SWEEP, design="one-at-a-time", reps=reps,
+                 trials=trials, seed=0)  # fmt: skip
+
+
+def run_vac_sweep(reps: int, trials: int, root: Path, workers: int) -> None:
+    """Run (or continue: finished repetitions are kept) the VAC sweep in ``root/vac-sweep``."""
+    sweep = vac_sweep(reps, trials)
+    print(f"== {SWEEP_NAME}: one-at-a-time over {', '.join(sweep.keys)}, {reps} x {trials}",
+          flush=True)  # fmt: skip
+    result = run_sweep(sweep, root / SWEEP_NAME, workers=workers, progress=False)
+    if result.failures:
+        print(f"   {len(result.failures)} failed repetitions", flush=True)
+
+
+def sweep_series(root: Path) -> dict[str, dict[str, dict]] | None:
+    """Per swept key, its values (as text) → the point's metrics (``measure_folder``); the
+    base point belongs to every key's series. ``None`` without a sweep record."""
+    path = root / SWEEP_NAME / "sweep.json"
+    if not path.is_file():
+        return None
+    record = json.loads(path.read_text())
+    points = record["points"]
+    base = points[0]["values"]  # one-at-a-time: the base point comes first (lrsel.sweep)
+    measured = {p["folder"]: measure_folder(root / SWEEP_NAME / p["folder"]) for p in points}
+    out: dict[str, dict[str, dict]] = {}
+    for key in record["keys"]:
+        for p in points:
+            varied = [k for k, v in p["values"].items() if v != base[k]]
+            if varied in ([], [key]) and measured[p["folder"]] is not None:
+                out.setdefault(key, {})[p["values"][key]] = measured[p["folder"]]
+    return out
+
+
+def overlap(cis: list[tuple[float, float, float]]) -> bool | None:
+    """Whether 95 % CIs (mean, low, high) overlap pairwise (for intervals: all share a
+    point); ``None`` if fewer than two or any is undefined (one repetition)."""
+    if len(cis) < 2 or any(not (math.isfinite(c[1]) and math.isfinite(c[2])) for c in cis):
+        return None
+    return max(c[1] for c in cis) <= min(c[2] for c in cis)
+
+
+def interval_verdict(series: dict[str, dict], lo: float, hi: float) -> tuple[str, str]:
+    """C8.6, C8.7 (THESIS-AC §10): the M1 and M2 CIs of the points inside [lo, hi] overlap.
+    Points outside are reported (do they degrade: M2 below every inside CI). Returns
+    (measured, verdict)."""
+    inside = {v: r for v, r in series.items() if lo <= float(v) <= hi}
+    outside = {v: r for v, r in series.items() if v not in inside}
+    m2 = overlap([r["final"] for r in inside.values()])
+    m1_ = overlap([r["m1_ci"] for r in inside.values()])
+    text = "; ".join(
+        f"{v}: M2 {fmt_ci(r['final'])}, M1 {fmt_ci(r['m1_ci'])}" for v, r in
+        sorted(series.items(), key=lambda kv: float(kv[0]))
+    )  # fmt: skip
+    if outside and inside:
+        floor = min(r["final"][1] for r in inside.values())
+        worse = [v for v, r in outside.items() if r["final"][0] < floor]
+        text += f"; outside [{lo:g}, {hi:g}] below every inside CI: {worse or 'none'}"
+    if m2 is None or m1_ is None:
+        return text, "not measurable: needs ≥ 2 points in the interval with ≥ 2 repetitions"
+    if m2 and m1_:
+        return text, "reproduced (M1 and M2 CIs inside the interval overlap)"
+    return text, "differs (" + ("M2" if not m2 else "M1") + " CIs inside the interval apart)"
+
+
+def best_value(series: dict[str, dict]) -> str:
+    return max(series, key=lambda v: series[v]["final"][0])
+
+
+def eta_c_verdict(series: dict[str, dict], lo: float = 0.9, hi: float = 0.99) -> tuple[str, str]:
+    """C8.8 (§10): M2 is maximal inside [lo, hi] and the M2 CIs within it overlap."""
+    text, _ = interval_verdict(series, lo, hi)
+    inside = [r["final"] for v, r in series.items() if lo <= float(v) <= hi]
+    ov = overlap(inside)
+    best = best_value(series)
+    text += f"; best M2 at η_c = {best}"
+    if ov is None:
+        return text, "not measurable: needs ≥ 2 points in [0.9, 0.99] with ≥ 2 repetitions"
+    if ov and lo <= float(best) <= hi:
+        return text, "reproduced (best inside [0.9, 0.99], its CIs overlap)"
+    if ov:
+        return text, (f"partly: variation inside [0.9, 0.99] slight (CIs overlap) but the best "
+                      f"is η_c = {best}")  # fmt: skip
+    return text, "differs (M2 CIs inside [0.9, 0.99] apart)"
+
+
+def random_init_verdict(zero: dict, uniform: dict) -> tuple[str, str]:
+    """C8.9 (§10): the M2 CIs of ϑ₀ = 0 and random ϑ₀ overlap, and the across-repetition
+    std of the return over trials 1-50 (mean over those trials) is larger for random ϑ₀."""
+    text = (f"M2 ϑ₀ = 0 {fmt_ci(zero['final'])}, random {fmt_ci(uniform['final'])}; std "
+            f"across repetitions over trials 1–{min(50, zero['trials'])} "
+            f"{zero['early_std']:.0f} vs {uniform['early_std']:.0f}")  # fmt: skip
+    ov = overlap([zero["final"], uniform["final"]])
+    if ov is None or not math.isfinite(zero["early_std"] + uniform["early_std"]):
+        return text, "not measurable: needs ≥ 2 repetitions"
+    more = uniform["early_std"] > zero["early_std"]
+    if ov and more:
+        return text, "reproduced (performs as well, CIs overlap; higher early variance)"
+    if ov:
+        return text, "partly: performs as well (CIs overlap) but the variance is not higher"
+    return text, "differs (M2 CIs apart)"
+
+
+def angle_verdict(series: dict[str, dict], claim: str = "1") -> tuple[str, str]:
+    """C8.10 (§10): the M2 of ε_angle = ``claim`` lies within the 95 % CI of the best."""
+    text = "; ".join(
+        f"{v}°: M2 {fmt_ci(r['final'])}, M1 {fmt_ci(r['m1_ci'])}, M7 "
+        f"{np.mean(r['updates_per_trial']) if 'updates_per_trial' in r else math.nan:.1f}"
+        for v, r in sorted(series.items(), key=lambda kv: float(kv[0]))
+    )
+    keys = {float(v): v for v in series}
+    if float(claim) not in keys or len(series) < 2:
+        return text, f"not measurable: ε_angle = {claim}° and another value needed"
+    best = series[best_value(series)]["final"]
+    mine = series[keys[float(claim)]]["final"][0]
+    if not math.isfinite(best[1]):
+        return text, "not measurable: needs ≥ 2 repetitions"
+    if mine >= best[1]:
+        return text, f"reproduced ({claim}° within the CI of the best)"
+    return text, f"differs ({claim}° below the CI of the best)"
+
+
+def most_tuning_verdict(by_key: dict[str, dict[str, dict]], claim: str = "alpha_a"
+                        ) -> tuple[str, str]:  # fmt: skip
+    """C8.11 (§10): the largest M2 degradation over a parameter's swept range (best mean M2
+    − worst mean M2) is ``claim``'s; the M1 range is reported beside it. Reproduced when it
+    is the largest and its best and worst M2 CIs are apart."""
+    loss, spread = {}, {}
+    for key, series in by_key.items():
+        if len(series) < 2:
+            continue
+        m2s = {v: r["final"] for v, r in series.items()}
+        hi, lo = max(m2s, key=lambda v: m2s[v][0]), min(m2s, key=lambda v: m2s[v][0])
+        loss[key] = (m2s[hi][0] - m2s[lo][0], m2s[hi], m2s[lo])
+        m1s = [r["t90"] for r in series.values()]
+        spread[key] = max(m1s) - min(m1s)
+    text = "; ".join(f"{SYMBOL.get(k, k)}: M2 loss {v[0]:.0f}, M1 range {spread[k]} trials"
+                     for k, v in sorted(loss.items(), key=lambda kv: -kv[1][0]))  # fmt: skip
+    if claim not in loss or len(loss) < 2:
+        return text, "not measurable: the sweep has not run"
+    top = max(loss, key=lambda k: loss[k][0])
+    if top != claim:
+        return text, f"differs (largest for {SYMBOL.get(top, top)})"
+    _, best, worst = loss[claim]
+    apart = math.isfinite(best[1]) and worst[2] < best[1]
+    return text, "reproduced" + (" (best and worst CIs apart)" if apart else
+                                 ", a tendency (best and worst CIs overlap)")  # fmt: skip
+
+
+def c41_verdict(first: np.ndarray, claim: float = 6.0) -> str:
+    """C4.1 (§10: "≈N trials" matches within ±50 % of N; a "reproduced" needs N inside the
+    95 % CI): the median M3 within [N/2, 3N/2], and whether N lies in the median's CI."""
+    med, lo, hi = median_ci(first)
+    if not 0.5 * claim <= med <= 1.5 * claim:
+        return f"differs (median {med:g}, outside {0.5 * claim:g}..{1.5 * claim:g})"
+    if math.isnan(lo):
+        return "reproduced (within ±50 %; too few repetitions for a CI of the median)"
+    if lo <= claim <= hi:
+        return "reproduced (within ±50 %, and 6 inside the CI of the median)"
+    return "reproduced within ±50 % (6 outside the CI of the median)"
+
+
+SYMBOL = {"alpha_a": "α_a", "lam": "λ", "eta_c": "η_c", "q": "q", "eta_F": "η_F",
+          "angle_eps_deg": "ε_angle", "policy_init": "ϑ₀"}  # fmt: skip
 
 
 # -- metrics (THESIS-AC 0.6) ------------------------------------------------------------
@@ -154,9 +350,10 @@ def m6(ret: np.ndarray, failed: int) -> float:
     return (sum(div) + failed) / (len(div) + failed) if len(div) + failed else math.nan
 
 
-def greedy_rollout(agent: Agent, seed: int = 0) -> np.ndarray:
-    """True states s(1..T) of one greedy trial."""
-    env = lrsel.load(PEND, seed=seed)
+def greedy_rollout(agent: Agent, seed: int = 0, variant: str = "nominal") -> np.ndarray:
+    """True states s(1..T) of one greedy trial on ``variant`` (the agent acts on what the
+    variant's sensors give it)."""
+    env = lrsel.load(PEND, variant, seed=seed)
     agent.greedy = True
     ts = env.reset()
     s, states = ts.observation["state"], []
@@ -197,39 +394,107 @@ def angle_spread(G: np.ndarray) -> tuple[float, float]:
     return float(to_mean.std(ddof=1)), float(pair.std(ddof=1))
 
 
-def load_agents(folder: Path) -> list[Agent]:
-    return [Agent.load(p) for p in sorted(folder.glob("rep-*.agent"))]
+def load_agents(folder: Path, reps: list[int] | None = None) -> list[Agent]:
+    """The saved agents of the finished repetitions ``reps`` (default: of all of them)."""
+    if reps is None:
+        reps = finished_reps(folder)[0]
+    return [Agent.load(p) for r in reps if (p := folder / f"rep-{r:03d}.agent").is_file()]
 
 
-def measure(root: Path, s: Study) -> dict | None:
-    folder = root / s.name
-    if not (folder / "summary.json").is_file():
-        return None
-    summary = json.loads((folder / "summary.json").read_text())
-    done = summary.get("repetitions", [])
+def finished_reps(folder: Path) -> tuple[list[int], int, int]:
+    """(finished repetitions, trials, failed repetitions) of a run folder, counted from its
+    files: a repetition is finished when its ``rep-RRR.json`` carries the fingerprint of the
+    folder's ``run.json``, its CSV has every trial's row and (for a run that keeps its
+    agents) its ``.agent`` file exists; failed when it is not finished and its
+    ``.failed.json`` carries that fingerprint. ``([], 0, 0)`` without a ``run.json``."""
+    try:
+        record = json.loads((folder / "run.json").read_text())
+        fp, conf = record["fingerprint"], record["configuration"]
+        trials, keep = int(conf["trials"]), conf.get("kind") == "learn-save-agent"
+    except (OSError, ValueError, KeyError, TypeError):
+        return [], 0, 0
+    done, failed = [], 0
+    for path in sorted(folder.glob("rep-[0-9][0-9][0-9].json")):
+        rep = int(path.stem[4:])
+        try:
+            ok = json.loads(path.read_text()).get("fingerprint") == fp
+            with open(path.with_suffix(".csv")) as f:
+                ok = ok and sum(1 for _ in f) - 1 == trials
+        except (OSError, ValueError, AttributeError):
+            ok = False
+        if ok and (not keep or path.with_suffix(".agent").is_file()):
+            done.append(rep)
+    for path in folder.glob("rep-[0-9][0-9][0-9].failed.json"):
+        rep = int(path.name[4:7])
+        try:
+            mine = json.loads(path.read_text()).get("fingerprint") == fp
+        except (OSError, ValueError, AttributeError):
+            mine = False
+        failed += int(mine and rep not in done)
+    return done, trials, failed
+
+
+def first_top(reached: np.ndarray) -> np.ndarray:
+    """M3 per repetition: the first trial (1-based) whose ``reached_top`` is 1; NaN for a
+    repetition that never reached the top."""
+    top = np.nan_to_num(np.asarray(reached, dtype=float)) > 0
+    return np.array([np.argmax(t) + 1 if t.any() else np.nan for t in top], dtype=float)
+
+
+def median_ci(x: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:
+    """Median and its distribution-free ``level`` CI from the order statistics (the
+    binomial(n, 1/2) interval; NaN ends where n is too small). NaN entries (a repetition
+    that never reached the top) count as larger than every finite value."""
+    x = np.sort(np.where(np.isfinite(x), x, np.inf))
+    n = len(x)
+    if not n:
+        return math.nan, math.nan, math.nan
+    med = float(np.median(x))
+    lo_k = int(stats.binom.ppf((1 - level) / 2, n, 0.5))  # lower order statistic (1-based)
+    hi_k = n - lo_k + 1
+    if lo_k < 1 or hi_k > n:
+        return med, math.nan, math.nan
+    return med, float(x[lo_k - 1]), float(x[hi_k - 1])
+
+
+def measure_folder(folder: Path, save_agents: bool = False) -> dict | None:
+    """Every metric of one run folder over its finished repetitions (``None`` if none)."""
+    done, trials, failed = finished_reps(folder)
     if not done:
         return None
-    reps = read_repetitions(folder, done, s.trials)
+    reps = read_repetitions(folder, done, trials)
     ret, succ = reps["return"], reps["success"]
     tail = max(1, int(round(0.1 * ret.shape[1])))
     t90, band = m1(ret.mean(axis=0))
+    early = ret[:, : min(50, ret.shape[1])]
     out = {
-        "name": s.name, "n": ret.shape[0], "trials": ret.shape[1], "ret": ret, "success": succ,
+        "n": ret.shape[0], "reps": done, "trials": ret.shape[1], "ret": ret, "success": succ,
         "final": t_ci(ret[:, -tail:].mean(axis=1)), "t90": t90, "band": band,
         "m1_reps": per_rep_m1(ret), "m4": m4(succ),
         "success_final": float(succ[:, -tail:].mean()),
-        "m6": m6(ret, len(summary.get("failed_repetitions", []))),
-        "first_top": (np.array([np.argmax(r) + 1 if r.any() else np.nan for r in
-                                reps["reached_top"]], dtype=float)
-                      if "reached_top" in reps else None),
+        "m6": m6(ret, failed), "failed": failed,
+        "early_std": float(early.std(axis=0, ddof=1).mean()) if len(ret) > 1 else math.nan,
+        "first_top": first_top(reps["reached_top"]) if "reached_top" in reps else None,
+        "swings_tail": reps["swings"][:, -tail:] if "swings" in reps else None,
+        "updates_col": reps["actor_updates"] if "actor_updates" in reps else None,
     }  # fmt: skip
-    agents = load_agents(folder) if s.save_agents else []
+    out["m1_ci"] = t_ci(out["m1_reps"])
+    agents = load_agents(folder, done) if save_agents else []
     if agents:
-        out["updates_per_trial"] = np.array([a.actor_updates / s.trials for a in agents])
+        out["updates_per_trial"] = np.array([a.actor_updates / trials for a in agents])
+    elif out["updates_col"] is not None:
+        out["updates_per_trial"] = out["updates_col"].mean(axis=1)
     return out
 
 
-def greedy_metrics(root: Path, name: str) -> dict | None:
+def measure(root: Path, s: Study) -> dict | None:
+    out = measure_folder(root / s.name, s.save_agents)
+    if out is not None:
+        out["name"] = s.name
+    return out
+
+
+def greedy_metrics(root: Path, name: str, variant: str = "nominal") -> dict | None:
     agents = load_agents(root / name)
     if not agents:
         return None
@@ -237,7 +502,7 @@ def greedy_metrics(root: Path, name: str) -> dict | None:
     mu_at, frac_big = [], []
     axes = [np.linspace(-np.pi, np.pi, 100), np.linspace(-25, 25, 100)]
     for i, agent in enumerate(agents):
-        states = greedy_rollout(agent, seed=i)
+        states = greedy_rollout(agent, seed=i, variant=variant)
         n, t = swings(states)
         sw.append(n)
         t_top.append(t)
@@ -303,7 +568,9 @@ def better(a: dict, b: dict) -> str:
     return "tendency only (CIs overlap)"
 
 
-def claims(m: dict, g: dict, gv: dict | None, grad: dict | None, cmd: str) -> list[tuple]:
+def claims(
+    m: dict, g: dict, gv: dict | None, grad: dict | None, cmd: str, sweep: dict | None = None
+) -> list[tuple]:
     rows: list[tuple] = []
     NM = "not measurable"
 
@@ -314,24 +581,37 @@ def claims(m: dict, g: dict, gv: dict | None, grad: dict | None, cmd: str) -> li
     v, n = m.get("vac"), m.get("nac")
     gvac = g.get("vac")
     if v:
-        if v["first_top"] is not None:
+        if v["first_top"] is not None and np.isfinite(v["first_top"]).any():
+            med, lo, hi = median_ci(v["first_top"])
+            ci = "" if math.isnan(lo) else f"; 95 % CI of the median {lo:.0f}..{hi:.0f}"
             row(
                 "C4.1",
                 "VAC first reaches the top after ≈6 trials",
                 "≈6",
-                "first trial with |θ| ≤ 0.1: " + median_iqr(v["first_top"]),
-                "reproduced" if 3 <= np.nanmedian(v["first_top"]) <= 9 else "differs",
+                "M3, first trial with |θ| < 0.1 at any step (`reached_top`): "
+                + median_iqr(v["first_top"])
+                + ci,
+                c41_verdict(v["first_top"]),
+                "vac",
+            )
+        elif v["first_top"] is not None:
+            row(
+                "C4.1",
+                "VAC first reaches the top after ≈6 trials",
+                "≈6",
+                f"no repetition reached the top in {v['trials']} trials",
+                "differs",
                 "vac",
             )
         else:
-            first_success = np.array([np.argmax(r) + 1 if r.any() else np.nan
-                                      for r in v["success"]], dtype=float)  # fmt: skip
+            first_success = first_top(v["success"])
             row(
                 "C4.1",
                 "VAC first reaches the top after ≈6 trials",
                 "≈6",
-                "proxy, first trial with the success flag (|θ| < 0.1 over the last 0.5 s, "
-                "stricter than M3): " + median_iqr(first_success),
+                "proxy (these files have no `reached_top` column), first trial with the "
+                "success flag (|θ| < 0.1 over the last 0.5 s, stricter than M3): "
+                + median_iqr(first_success),
                 "not measurable here (needs the per-trial reached_top column); proxy shown",
                 "vac",
             )
@@ -630,31 +910,114 @@ def claims(m: dict, g: dict, gv: dict | None, grad: dict | None, cmd: str) -> li
             f"(Levene p={lev:.2g})",
             "reproduced" if tail_v.var() < tail_g.var() and np.mean(gvac["swings"] == 2) >=
             0.9 else "differs", "vac, vgbp-lstd")  # fmt: skip
-    for cid, text in (
-        ("C8.3", "VGBP on the setup converges in 30 trials, like in simulation"),
-        ("C8.4", "VAC is strongly affected by the setup, VGBP is not"),
-        ("C8.5", "on the setup both swing up in two swings, equal quality"),
-    ):
+    vgs, vsg = m.get("vgbp-setup"), m.get("vac-setup")
+    twins = "VAC on `setup` (delay present), VGBP-LSTD on `setup` with `predictor=model`"
+    if vg and vgs:
+        r = vgs["t90"] / vg["t90"]
+        p = welch(vgs["m1_reps"], vg["m1_reps"])
+        row("C8.3", "VGBP on the setup converges in 30 trials (1.5 min), as fast as in "
+            "simulation", "30 trials; ratio ≈ 1",
+            f"VGBP-LSTD on `setup` with `predictor=model`: M1 {vgs['t90']} trials (band "
+            f"{vgs['band']}) vs nominal {vg['t90']} ({vg['band']}): ratio {r:.2f}; per-rep M1 "
+            f"setup {fmt_ci(vgs['m1_ci'])} vs {fmt_ci(vg['m1_ci'])} (Welch p={p:.2g})",
+            "reproduced" if 0.7 <= r <= 1.4 and (15 <= vgs["t90"] <= 45
+                                                 or 15 <= vgs["band"] <= 45)
+            else "ratio ≈ 1 reproduced, not the 30 trials" if 0.7 <= r <= 1.4
+            else "differs", "vgbp-setup, vgbp-lstd")  # fmt: skip
+    if vg and vgs and v and vsg:
+        rv, rg = vsg["t90"] / v["t90"], vgs["t90"] / vg["t90"]
+        pv, pg = welch(vsg["m1_reps"], v["m1_reps"]), welch(vgs["m1_reps"], vg["m1_reps"])
+        slower_v = np.nanmean(vsg["m1_reps"]) > np.nanmean(v["m1_reps"]) and pv < 0.05
+        slower_g = np.nanmean(vgs["m1_reps"]) > np.nanmean(vg["m1_reps"]) and pg < 0.05
+        row("C8.4", "VAC's convergence is strongly affected by the setup, VGBP's is not",
+            "ordering",
+            f"M1 setup/nominal VAC {rv:.2f} (per-rep M1 Welch p={pv:.2g}), VGBP-LSTD {rg:.2f} "
+            f"(p={pg:.2g}); final return setup/nominal VAC {fmt_ci(vsg['final'])} / "
+            f"{fmt_ci(v['final'])}, VGBP {fmt_ci(vgs['final'])} / {fmt_ci(vg['final'])} "
+            f"({twins})",
+            "reproduced" if rv > rg and slower_v and not slower_g
+            else "differs" + (" (VAC's M1 not significantly longer on the setup)"
+                              if not slower_v else " (VGBP's M1 also longer)" if slower_g
+                              else " (ratio ordering reversed)"),
+            "vac-setup, vac, vgbp-setup, vgbp-lstd")  # fmt: skip
+    if vgs and vsg:
+        gvs, ggs = g.get("vac-setup"), g.get("vgbp-setup")
+
+        def sw(r: dict, gr: dict | None) -> tuple[str, float]:
+            if gr is not None:
+                x = gr["swings"]
+                return f"greedy {np.unique(x[np.isfinite(x)]).tolist()}", float(
+                    np.median(np.where(np.isfinite(x), x, np.inf))
+                )
+            x = r["swings_tail"]
+            if x is None:
+                return "no swing counts", math.nan
+            return "exploring, last 10 %", float(np.median(np.where(np.isfinite(x), x, np.inf)))
+
+        (dv, mv), (dg, mg) = sw(vsg, gvs), sw(vgs, ggs)
+        ov = overlap([vsg["final"], vgs["final"]])
+        row("C8.5", "on the setup both final policies swing up in two swings, almost equal "
+            "in quality", "2 swings; ≈ equal",
+            f"median swings VAC {mv:g} ({dv}), VGBP {mg:g} ({dg}); M2 VAC "
+            f"{fmt_ci(vsg['final'])}, VGBP {fmt_ci(vgs['final'])} ({twins})",
+            "not measurable: needs ≥ 2 repetitions" if ov is None
+            else "reproduced" if mv == 2 and mg == 2 and ov
+            else "differs" + ("" if ov else " (M2 CIs apart)")
+            + ("" if mv == mg == 2 else " (not two swings each)"),
+            "vac-setup, vgbp-setup")  # fmt: skip
+    if not (vg and vgs):
+        for cid, text in (
+            ("C8.3", "VGBP on the setup converges in 30 trials, like in simulation"),
+            ("C8.4", "VAC is strongly affected by the setup, VGBP is not"),
+        ):
+            row(cid, text, "setup", "—", NM + ": the study `vgbp-setup` has not run")
+    if not (vgs and vsg):
         row(
-            cid,
-            text,
+            "C8.5",
+            "on the setup both swing up in two swings, equal quality",
             "setup",
             "—",
-            NM + ": setup runs not done (C8.3: docs/results/mismatch.md has VGBP's)",
+            NM + ": the studies `vgbp-setup` and `vac-setup` have not both run",
         )
-    for cid, text, key in (
-        ("C8.6", "VAC: q ∈ [1e-4, 1e-2] has little influence", "q=1e-4"),
-        ("C8.7", "VAC: λ ∈ [0.6, 0.85] is safe", "lam=0.85"),
-        ("C8.8", "VAC: η_c close to 1 is best; [0.90, 0.99] varies slightly", "eta_c=0.9"),
-        ("C8.9", "VAC with random ϑ₀ also works, with higher variance", "policy_init=uniform"),
-        ("C8.10", "VAC: ε_angle = 1° works well", "angle_eps_deg=5"),
-        ("C8.11", "α_a is the VAC parameter that needs the most tuning", "alpha_a=0.1"),
-    ):
-        measured = (
-            "not measured: a parameter sweep beyond this budget; one point: "
-            f"`lrsel run pendulum-swingup --agent vac-lstd --set {key} --reps 20 --trials 200`"
+    sw_cmd = "vac-sweep"
+    specs = (
+        ("C8.6", "VAC: q ∈ [1e-4, 1e-2] has little influence", "interval", "q",
+         lambda x: interval_verdict(x, 1e-4, 1e-2)),
+        ("C8.7", "VAC: λ ∈ [0.6, 0.85] is safe, learning speed not heavily influenced",
+         "interval", "lam", lambda x: interval_verdict(x, 0.6, 0.85)),
+        ("C8.8", "VAC: η_c close to 1 is best; [0.90, 0.99] varies slightly", "interval",
+         "eta_c", eta_c_verdict),
+        ("C8.9", "VAC with random ϑ₀ also works, with higher variance", "qualitative",
+         "policy_init",
+         lambda x: random_init_verdict(x["zero"], x["uniform"]) if {"zero", "uniform"} <= set(x)
+         else ("—", NM + ": a point is missing")),
+        ("C8.10", "VAC: ε_angle = 1° works well", "1°", "angle_eps_deg", angle_verdict),
+    )  # fmt: skip
+    for cid, text, value, key, verdict in specs:
+        if sweep and key in sweep and len(sweep[key]) >= 2:
+            measured, judged = verdict(sweep[key])
+            row(cid, text, value, measured, judged, sw_cmd)
+        else:
+            row(cid, text, value, "—", NM + ": the VAC sweep has not run", sw_cmd)
+    if sweep:
+        measured, judged = most_tuning_verdict({k: sweep[k] for k in TUNING_KEYS if k in sweep})
+        row(
+            "C8.11",
+            "α_a is the VAC parameter that needs the most tuning",
+            "qualitative",
+            measured + " (over the swept values of each; η_F in C4.10)",
+            judged,
+            sw_cmd,
         )
-        row(cid, text, "sweep", "—", measured)
+    else:
+        row(
+            "C8.11",
+            "α_a is the VAC parameter that needs the most tuning",
+            "qualitative",
+            "—",
+            NM + ": the VAC sweep has not run",
+            sw_cmd,
+        )
     row(
         "C8.12",
         "VAC's θ₀ has little influence: replaced at the first critic update",
@@ -672,12 +1035,23 @@ def claims(m: dict, g: dict, gv: dict | None, grad: dict | None, cmd: str) -> li
 NOTES = [
     "- The thesis prints no return values (its figures are lost), so only timings, "
     "orderings and counts are compared; absolute returns are ours.",
-    "- M1 here is computed on 60-trial studies (final = mean of the last 6 trials), not "
-    "200: a curve that still rises after trial 60 looks converged earlier than it would "
-    "over 200 trials.",
-    "- M3 (first trial with |θ| ≤ 0.1 at any step) needs a per-trial `reached_top` "
-    "column that this branch does not write; C4.1 shows the success-flag proxy instead, "
-    "and uses the column when a run has it.",
+    "- M1 depends on the horizon (final = mean of the last 10 % of the trials): a curve "
+    "that still rises at the end of a shorter study looks converged earlier than it would "
+    "over the thesis' 200 trials. The sweep's points (`--sweep-trials`) are compared with "
+    "each other only.",
+    "- M3 (C4.1) is the CSV's `reached_top` column: |θ| < 0.1 rad at any step of the "
+    "trial (the thesis' 'reaches the top'); folders of older results without that "
+    "column fall back to the first trial with the success flag, marked as a proxy.",
+    "- The VAC sweep (C8.6–C8.11) is one-at-a-time around the task file's tuned values "
+    "(`lrsel.sweep`, common random numbers: every point runs the same seeds), over q ∈ "
+    "{1e-4, 1e-3, 1e-2}, λ ∈ {0.6, 0.8, 0.85}, η_c ∈ {0.9, 0.95, 0.99, 1}, ϑ₀ ∈ {0, "
+    "random}, ε_angle ∈ {1°, 5°}, α_a ∈ {0.1, 0.2, 0.3, 0.9}: the thesis' intervals, not "
+    "THESIS-AC §10's wider grids (q down to 1e-5, λ from 0, η_c from 0.5, ε_angle 0.1° and "
+    "20°), to fit the budget; so C8.6–C8.8 test 'little influence inside the interval' "
+    "and not the degradation outside it. Random ϑ₀ (`policy_init=uniform`) draws each "
+    "entry from U(−3, 3) V, the action box. C8.11 compares the M2 range of α_a, λ, η_c "
+    "and q over their swept values (α_a ×1/3 and ×3 around 0.3; q ×1/10 and ×10, a wider "
+    "factor, so the comparison favours q rather than α_a).",
     "- The success flag (|θ| < 0.1 over the last 0.5 s) is judged on the exploring "
     "trials (σ = 1 V): VAC rarely holds it 5 trials in a row (M4 'never') although its "
     "greedy policy swings up (C4.5, C4.6).",
@@ -705,39 +1079,95 @@ NOTES = [
     "pendulum (friction, gearbox inertia, one-step delay, finite-difference velocity, "
     "faults, reward from the sensors); the delay is present as in the thesis' VAC/NAC "
     "setup runs. lrsel has no model observer and no trial abort/rollback (4-2-5), so "
-    "those are absent. VGBP's setup claims (C8.3–C8.5) need `setup-predicted` runs, not "
-    "done here. `lrsel mismatch pendulum-swingup --agent vac-lstd,nac-lstd` works with "
-    "these agents unchanged.",
+    "those are absent. VGBP's setup claims (C8.3–C8.5) use `vgbp-setup`: VGBP-LSTD "
+    "on the same `setup` twin with its learned process model as the predictor of the "
+    "delayed state (`predictor=model`), as the thesis did (6-7-1); VAC has no predictor "
+    "(the delay present, as in 4-2-5). C8.5's swings are greedy rollouts of the saved "
+    "agents on the `setup` twin (true state counted). `lrsel mismatch pendulum-swingup "
+    "--agent vac-lstd,nac-lstd` works with these agents unchanged.",
 ]
+
+
+CURVES = ("vac", "nac", "vac-td", "nac-td", "nac-td-norm", "sac-td", "sac-lstd", "vgbp-lstd")
+"""The studies of the learning-curve figure (Figures 4-9, 4-10 and 8-1)."""
+
+
+def plot_curves(m: dict, names: list[str], out: Path) -> Path:
+    """Mean return per trial and its 95 % t-band over the finished repetitions of each
+    study (the arrays ``measure`` read, so the figure and the tables use the same files)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.6))
+    for k in names:
+        ret = m[k]["ret"]
+        x = np.arange(1, ret.shape[1] + 1)
+        mean = ret.mean(axis=0)
+        (line,) = ax.plot(x, mean, lw=1.2, label=f"{k} (n={ret.shape[0]})")
+        if ret.shape[0] > 1:
+            h = stats.t.ppf(0.975, ret.shape[0] - 1) * ret.std(axis=0, ddof=1)
+            h /= math.sqrt(ret.shape[0])
+            ax.fill_between(x, mean - h, mean + h, color=line.get_color(), alpha=0.2, lw=0)
+    ax.axhline(ZERO_RETURN, color="0.5", ls=":", lw=1, label="zero action")
+    ax.set_xlabel("trial")
+    ax.set_ylabel("return per trial")
+    ax.set_title("pendulum swing-up: actor-critics and VGBP-LSTD (95 % bands)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8, ncol=2)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(out)
+    return out
+
+
+def counts_line(m: dict, sweep: dict | None, all_studies: list[Study]) -> str:
+    """The repetition × trial counts actually used per study (from the finished files)."""
+    parts = [f"`{s.name}` {m[s.name]['n']} × {m[s.name]['trials']}" for s in all_studies
+             if s.name in m]  # fmt: skip
+    text = "Repetitions × trials used (counted from the finished files): " + ", ".join(parts)
+    missing = [s.name for s in all_studies if s.name not in m]
+    if missing:
+        text += "; not run: " + ", ".join(f"`{k}`" for k in missing)
+    if sweep:
+        pts = {(k, v): r for k, series in sweep.items() for v, r in series.items()}
+        ns = sorted({(r["n"], r["trials"]) for r in pts.values()})
+        text += (f"; `{SWEEP_NAME}` (C8.6–C8.11): {len({id(r) for r in pts.values()})} points"
+                 " at " + ", ".join(f"{n} × {t}" for n, t in ns))  # fmt: skip
+    return text + "."
 
 
 def write_doc(root: Path, doc: Path, all_studies: list[Study], args) -> None:
     m = {s.name: r for s in all_studies if (r := measure(root, s)) is not None}
     g = {k: greedy_metrics(root, k) for k in ("vac", "vgbp-lstd") if k in m}
+    g |= {k: greedy_metrics(root, k, "setup") for k in ("vac-setup", "vgbp-setup") if k in m}
     grad = gradient_metrics(root)
-    cmd = "python scripts/reproduce_ac.py" + (" --full" if args.full else "")
-    rows = claims(m, g, g.get("vgbp-lstd"), grad, cmd)
+    sweep = sweep_series(root)
+    cmd = "python scripts/reproduce_ac.py" + (" --full" if args.full else (
+        f" --reps {args.reps} --trials {args.trials} --sweep-reps {args.sweep_reps} "
+        f"--sweep-trials {args.sweep_trials}"))  # fmt: skip
+    rows = claims(m, g, g.get("vgbp-lstd"), grad, cmd, sweep)
     fig_dir = doc.parent / "figures"
-    curves = [k for k in ("vac", "nac", "vac-td", "nac-td", "nac-td-norm", "sac-td",
-                          "sac-lstd", "vgbp-lstd") if k in m]  # fmt: skip
-    fig = None
-    if curves:
-        fig = plot_runs(
-            [root / k for k in curves],
-            fig_dir / "ac_pendulum.png",
-            labels=curves,
-            title="pendulum swing-up: actor-critics and VGBP-LSTD",
-        )
+    curves = [k for k in CURVES if k in m]
+    fig = plot_curves(m, curves, fig_dir / "ac_pendulum.png") if curves else None
     lines = [
         "# Actor-critic: our measurements beside the thesis' claims (chapters 4 and 8)",
         "",
         f"Generated by `{cmd}` (run folders under `{args.out}`). Every study is the pendulum "
-        "swing-up, nominal model, seed 0. **Repetitions and trials are far below the "
-        "thesis'** (48 × 200 in chapter 4, 20 in chapter 8) to fit about 20 CPU-minutes "
-        "on the shared 2-core machine: the counts used per study are in the last table; "
-        "`--full` runs the thesis' counts. Confidence intervals are 95 % t-intervals over "
-        "repetitions; with so few repetitions they are wide, and orderings without "
-        "non-overlapping intervals are tendencies.",
+        "swing-up, seed 0, nominal model unless its name ends in `-setup` (lrsel's `setup` "
+        "twin). The thesis ran 48 × 200 in chapter 4 and 20 in chapter 8; `--full` runs "
+        "its counts. Confidence intervals are 95 % t-intervals over repetitions (the "
+        "median's is the order-statistic interval); orderings without non-overlapping "
+        "intervals are tendencies.",
+        "",
+        counts_line(m, sweep, all_studies),
+        "",
+        "The arm defaults of these agents and the evidence for them: "
+        "[actor-critic-arm.md](actor-critic-arm.md).",
         "",
         "Metrics (THESIS-AC §0.6): M1 = first trial at which the mean curve has come 90 % "
         "of the way from its first to its final value (final = mean of the last 10 % of "
@@ -798,7 +1228,11 @@ def main(argv=None) -> int:
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--out", default="runs/reproduce_ac")
     p.add_argument("--doc", default=str(ROOT / "docs/results/actor-critic.md"))
-    p.add_argument("--only", nargs="*", help="run only these studies")
+    p.add_argument(
+        "--only",
+        nargs="*",
+        help=f"run only these studies ({SWEEP_NAME}: the VAC sweep of C8.6-C8.11)",
+    )
     p.add_argument("--report-only", action="store_true")
     args = p.parse_args(argv)
     if args.full:
@@ -811,6 +1245,8 @@ def main(argv=None) -> int:
             if args.only and s.name not in args.only:
                 continue
             run_study(s, root, args.workers)
+        if not args.only or SWEEP_NAME in args.only:
+            run_vac_sweep(args.sweep_reps, args.sweep_trials, root, args.workers)
     write_doc(root, Path(args.doc), all_studies, args)
     return 0
 
