@@ -330,3 +330,22 @@ def test_viewer_maps_are_the_critic_at_the_policy_mean_and_the_policy_mean(name)
     low, high = agent.state_domain()
     np.testing.assert_allclose(low, [-np.pi, -25.0])
     np.testing.assert_allclose(high, [np.pi, 25.0])
+
+
+@pytest.mark.parametrize("name", ("vac-lstd", "nac-lstd", "sac"))
+def test_policy_init_uniform_draws_each_entry_in_the_action_box_from_the_seed(name):
+    """C8.9's random ϑ₀: ``policy_init=uniform`` draws every policy weight from U(action
+    box) (±3 V on the pendulum), from the agent's seed; ``zero`` (the default) is ϑ₀ = 0."""
+    spec = load_spec(PEND)
+    cls = agent_class(name)
+    zero = cls.build(spec, {}, rng=5).policy.weights
+    assert zero.shape == (1, 100) and not zero.any()  # 10 × 10 RBFs, one action component
+    a = cls.build(spec, {"policy_init": "uniform"}, rng=5).policy.weights
+    b = cls.build(spec, {"policy_init": "uniform"}, rng=5).policy.weights
+    c = cls.build(spec, {"policy_init": "uniform"}, rng=6).policy.weights
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    assert np.all(np.abs(a) <= 3.0)
+    # 100 uniform draws on [-3, 3]: mean 0 ± 3 × 0.17, std √3 ± ~0.3, both halves used
+    assert abs(a.mean()) < 0.6 and 1.4 < a.std() < 2.1
+    assert (a > 1.5).any() and (a < -1.5).any()
