@@ -102,11 +102,16 @@ def studies(a: argparse.Namespace) -> list[Study]:
     return out
 
 
-def run_study(s: Study, root: Path, workers: int) -> dict:
+def study_run(s: Study, root: Path) -> Run:
+    """The lrsel run (configuration and folder ``root/NAME``) of study ``s``."""
     spec = load_spec(PEND)
     params = agent_class(s.agent).resolve_params(spec, s.overrides)
     config = RunConfig(PEND, s.agent, params, s.variant, s.trials, s.reps, seed=0)
-    run = Run(config, root / s.name, "learn-save-agent" if s.save_agents else "learn")
+    return Run(config, root / s.name, "learn-save-agent" if s.save_agents else "learn")
+
+
+def run_study(s: Study, root: Path, workers: int) -> dict:
+    run = study_run(s, root)
     print(f"== {s.name}: {s.reps} x {s.trials} trials", flush=True)
     outcome = JobRunner(workers, progress=False, desc=s.name).run(
         [Job(run, rep) for rep in range(s.reps)]
@@ -155,7 +160,10 @@ def sweep_series(root: Path) -> dict[str, dict[str, dict]] | None:
     record = json.loads(path.read_text())
     points = record["points"]
     base = points[0]["values"]  # one-at-a-time: the base point comes first (lrsel.sweep)
-    measured = {p["folder"]: measure_folder(root / SWEEP_NAME / p["folder"]) for p in points}
+    measured = {
+        p["folder"]: measure_folder(root / SWEEP_NAME / p["folder"], fingerprint=p["fingerprint"])
+        for p in points
+    }
     out: dict[str, dict[str, dict]] = {}
     for key in record["keys"]:
         for p in points:
@@ -401,17 +409,21 @@ def load_agents(folder: Path, reps: list[int] | None = None) -> list[Agent]:
     return [Agent.load(p) for r in reps if (p := folder / f"rep-{r:03d}.agent").is_file()]
 
 
-def finished_reps(folder: Path) -> tuple[list[int], int, int]:
+def finished_reps(folder: Path, fingerprint: str | None = None) -> tuple[list[int], int, int]:
     """(finished repetitions, trials, failed repetitions) of a run folder, counted from its
     files: a repetition is finished when its ``rep-RRR.json`` carries the fingerprint of the
     folder's ``run.json``, its CSV has every trial's row and (for a run that keeps its
     agents) its ``.agent`` file exists; failed when it is not finished and its
-    ``.failed.json`` carries that fingerprint. ``([], 0, 0)`` without a ``run.json``."""
+    ``.failed.json`` carries that fingerprint. ``([], 0, 0)`` without a ``run.json``, or
+    when its fingerprint is not ``fingerprint`` (the folder holds another configuration,
+    or the results of an older format)."""
     try:
         record = json.loads((folder / "run.json").read_text())
         fp, conf = record["fingerprint"], record["configuration"]
         trials, keep = int(conf["trials"]), conf.get("kind") == "learn-save-agent"
     except (OSError, ValueError, KeyError, TypeError):
+        return [], 0, 0
+    if fingerprint is not None and fp != fingerprint:
         return [], 0, 0
     done, failed = [], 0
     for path in sorted(folder.glob("rep-[0-9][0-9][0-9].json")):
@@ -457,9 +469,12 @@ def median_ci(x: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:
     return med, float(x[lo_k - 1]), float(x[hi_k - 1])
 
 
-def measure_folder(folder: Path, save_agents: bool = False) -> dict | None:
-    """Every metric of one run folder over its finished repetitions (``None`` if none)."""
-    done, trials, failed = finished_reps(folder)
+def measure_folder(
+    folder: Path, save_agents: bool = False, fingerprint: str | None = None
+) -> dict | None:
+    """Every metric of one run folder over its finished repetitions (``None`` if none, or
+    if the folder holds another configuration than ``fingerprint``)."""
+    done, trials, failed = finished_reps(folder, fingerprint)
     if not done:
         return None
     reps = read_repetitions(folder, done, trials)
@@ -488,14 +503,18 @@ def measure_folder(folder: Path, save_agents: bool = False) -> dict | None:
 
 
 def measure(root: Path, s: Study) -> dict | None:
-    out = measure_folder(root / s.name, s.save_agents)
+    out = measure_folder(root / s.name, s.save_agents, study_run(s, root).fingerprint)
     if out is not None:
         out["name"] = s.name
     return out
 
 
-def greedy_metrics(root: Path, name: str, variant: str = "nominal") -> dict | None:
-    agents = load_agents(root / name)
+def greedy_metrics(
+    root: Path, name: str, variant: str = "nominal", reps: list[int] | None = None
+) -> dict | None:
+    """M5 and the rest of the greedy rollouts (on ``variant``) of the saved agents of
+    repetitions ``reps``."""
+    agents = load_agents(root / name, reps)
     if not agents:
         return None
     sw, t_top, rest = [], [], []
@@ -515,8 +534,8 @@ def greedy_metrics(root: Path, name: str, variant: str = "nominal") -> dict | No
             "mu_at": np.array(mu_at), "frac_big": np.array(frac_big)}  # fmt: skip
 
 
-def gradient_metrics(root: Path) -> dict | None:
-    agents = load_agents(root / "gradients")
+def gradient_metrics(root: Path, reps: list[int] | None = None) -> dict | None:
+    agents = load_agents(root / "gradients", reps)
     if len(agents) < 6:
         return None
     logs = [a.gradients.arrays() for a in agents]
@@ -1143,9 +1162,10 @@ def counts_line(m: dict, sweep: dict | None, all_studies: list[Study]) -> str:
 
 def write_doc(root: Path, doc: Path, all_studies: list[Study], args) -> None:
     m = {s.name: r for s in all_studies if (r := measure(root, s)) is not None}
-    g = {k: greedy_metrics(root, k) for k in ("vac", "vgbp-lstd") if k in m}
-    g |= {k: greedy_metrics(root, k, "setup") for k in ("vac-setup", "vgbp-setup") if k in m}
-    grad = gradient_metrics(root)
+    g = {k: greedy_metrics(root, k, reps=m[k]["reps"]) for k in ("vac", "vgbp-lstd") if k in m}
+    g |= {k: greedy_metrics(root, k, "setup", m[k]["reps"]) for k in ("vac-setup", "vgbp-setup")
+          if k in m}  # fmt: skip
+    grad = gradient_metrics(root, m["gradients"]["reps"]) if "gradients" in m else None
     sweep = sweep_series(root)
     cmd = "python scripts/reproduce_ac.py" + (" --full" if args.full else (
         f" --reps {args.reps} --trials {args.trials} --sweep-reps {args.sweep_reps} "
@@ -1191,7 +1211,8 @@ def write_doc(root: Path, doc: Path, all_studies: list[Study], args) -> None:
         r = m.get(s.name)
         what = f"{s.agent} " + " ".join(f"{k}={v}" for k, v in s.overrides.items())
         if r is None:
-            lines.append(f"| `{s.name}` | {what} | not run ({s.reps} × {s.trials} planned) |"
+            lines.append(f"| `{s.name}` | {what} | not run, or another configuration ({s.reps}"
+                         f" × {s.trials} planned) |"
                          " | | | | | |")  # fmt: skip
             continue
         upd = r.get("updates_per_trial")

@@ -145,3 +145,37 @@ def test_most_tuning_verdict_c811(ac):
     close = {"alpha_a": {"0.1": point(-1300, 300), "0.3": point(-1000, 300)},
              "q": {"0.001": point(-1000, 100), "0.01": point(-1100, 100)}}  # fmt: skip
     assert "tendency" in ac.most_tuning_verdict(close)[1]
+
+
+def test_sweep_series_groups_one_at_a_time_points_by_the_key_they_vary(ac, tmp_path):
+    """The base point (first in sweep.json) belongs to every key's series; a point enters
+    the series of the one key in which it differs from the base; unfinished points and
+    points of another fingerprint are left out."""
+    sweep = tmp_path / ac.SWEEP_NAME
+    base = {"q": "0.001", "lam": "0.6"}
+    points = [
+        ("base", base, "f0", 3),
+        ("q1", base | {"q": "0.01"}, "f1", 3),
+        ("lam1", base | {"lam": "0.85"}, "f2", 3),
+        ("lam2", base | {"lam": "0.3"}, "f3", 0),  # nothing finished yet
+        ("lam3", base | {"lam": "0"}, "f4", 2),  # files of another configuration
+    ]
+    record = {"keys": ["q", "lam"], "points": []}
+    for folder, values, fp, done in points:
+        d = sweep / "vac-lstd" / folder
+        d.mkdir(parents=True)
+        stored = "stale" if folder == "lam3" else fp
+        conf = {"kind": "learn", "trials": 4}
+        (d / "run.json").write_text(json.dumps({"fingerprint": stored, "configuration": conf}))
+        for r in range(done):
+            write_rep(d, r, stored, 4)
+        record["points"].append({"values": values, "folder": f"vac-lstd/{folder}",
+                                 "fingerprint": fp})  # fmt: skip
+    (sweep / "sweep.json").write_text(json.dumps(record))
+    series = ac.sweep_series(tmp_path)
+    assert sorted(series) == ["lam", "q"]
+    assert sorted(series["q"]) == ["0.001", "0.01"]
+    assert sorted(series["lam"]) == ["0.6", "0.85"]
+    assert series["q"]["0.001"] is series["lam"]["0.6"]  # the base point, measured once
+    assert series["lam"]["0.85"]["n"] == 3 and series["lam"]["0.85"]["trials"] == 4
+    assert ac.sweep_series(tmp_path / "absent") is None
