@@ -33,6 +33,7 @@ from scipy import stats
 import lrsel
 from lrsel.agents import Agent, agent_class
 from lrsel.analysis import read_repetitions
+from lrsel.errors import UserError
 from lrsel.experiment import RunConfig
 from lrsel.jobs import Job, JobRunner
 from lrsel.runs import Run, write_summary
@@ -1261,14 +1262,24 @@ def main(argv=None) -> int:
         args.div_reps, args.div_trials, args.gradient_seeds = 20, 200, 100
     root = Path(args.out)
     all_studies = studies(args)
-    if not args.report_only:
-        for s in all_studies:
-            if args.only and s.name not in args.only:
-                continue
-            run_study(s, root, args.workers)
-        if not args.only or SWEEP_NAME in args.only:
-            run_vac_sweep(args.sweep_reps, args.sweep_trials, root, args.workers)
-    write_doc(root, Path(args.doc), all_studies, args)
+    names = [s.name for s in all_studies] + [SWEEP_NAME]
+    unknown = [k for k in args.only or [] if k not in names]
+    if unknown:
+        print(f"error: unknown study {', '.join(unknown)}; accepted: {', '.join(names)}",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    try:
+        if not args.report_only:
+            for s in all_studies:
+                if args.only and s.name not in args.only:
+                    continue
+                run_study(s, root, args.workers)
+            if not args.only or SWEEP_NAME in args.only:
+                run_vac_sweep(args.sweep_reps, args.sweep_trials, root, args.workers)
+        write_doc(root, Path(args.doc), all_studies, args)
+    except UserError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     return 0
 
 
