@@ -340,11 +340,13 @@ def m4(success: np.ndarray, hold: int = 5) -> np.ndarray:
     return np.array(out, dtype=float)
 
 
-def m6(ret: np.ndarray, failed: int) -> float:
-    """Fraction of repetitions that diverged: 10 consecutive trials below the zero-action
-    return after the first quarter of the trials (THESIS-AC says after trial 50 of 200), 10
-    identical returns in a row (a saturated, runaway policy), or a repetition that failed
-    (a non-finite value)."""
+def m6(ret: np.ndarray, failed: int, diverged: np.ndarray | None = None) -> float:
+    """Fraction of repetitions that diverged: the CSV's ``diverged`` column (M6 as
+    lrsel.experiment records it: ϑ non-finite or beyond 10³, or 10 trials below the
+    zero-action return after trial 50) when the files have it, or 10 consecutive trials
+    below the zero-action return after the first quarter of the trials (for studies
+    shorter than the thesis' 200), 10 identical returns in a row (a saturated, runaway
+    policy), or a repetition that failed (a non-finite value)."""
     start = max(1, ret.shape[1] // 4)
     below = ret[:, start:] < ZERO_RETURN
     # the same return to 1e-9 in 10 trials in a row: every action is clipped, so exploration
@@ -356,6 +358,8 @@ def m6(ret: np.ndarray, failed: int) -> float:
         or (f.size >= 9 and bool((np.convolve(f, np.ones(9), "valid") >= 9).any()))
         for b, f in zip(below, frozen, strict=True)
     ]
+    if diverged is not None:
+        div = [d or bool(np.nan_to_num(c)[-1] > 0) for d, c in zip(div, diverged, strict=True)]
     return (sum(div) + failed) / (len(div) + failed) if len(div) + failed else math.nan
 
 
@@ -488,7 +492,7 @@ def measure_folder(
         "final": t_ci(ret[:, -tail:].mean(axis=1)), "t90": t90, "band": band,
         "m1_reps": per_rep_m1(ret), "m4": m4(succ),
         "success_final": float(succ[:, -tail:].mean()),
-        "m6": m6(ret, failed), "failed": failed,
+        "m6": m6(ret, failed, reps.get("diverged")), "failed": failed,
         "early_std": float(early.std(axis=0, ddof=1).mean()) if len(ret) > 1 else math.nan,
         "first_top": first_top(reps["reached_top"]) if "reached_top" in reps else None,
         "swings_tail": reps["swings"][:, -tail:] if "swings" in reps else None,
@@ -574,7 +578,7 @@ def median_iqr(x: np.ndarray) -> str:
     if not x.size:
         return "never"
     q1, q2, q3 = np.percentile(x, [25, 50, 75])
-    return f"{q2:.0f} (IQR {q1:.0f}..{q3:.0f}; {x.size} reps)"
+    return f"{q2:g} (IQR {q1:g}..{q3:g}; {x.size} reps)"
 
 
 def better(a: dict, b: dict) -> str:
@@ -1112,30 +1116,48 @@ CURVES = ("vac", "nac", "vac-td", "nac-td", "nac-td-norm", "sac-td", "sac-lstd",
 """The studies of the learning-curve figure (Figures 4-9, 4-10 and 8-1)."""
 
 
+PANELS = (
+    ("chapter 4 (Figs. 4-9, 4-10): VAC, NAC, their TD versions, SAC",
+     ("vac", "nac", "vac-td", "nac-td", "nac-td-norm", "sac-td", "sac-lstd")),
+    ("chapter 8 (Fig. 8-1a): VAC and VGBP-LSTD", ("vac", "vgbp-lstd")),
+)  # fmt: skip
+
+
 def plot_curves(m: dict, names: list[str], out: Path) -> Path:
     """Mean return per trial and its 95 % t-band over the finished repetitions of each
-    study (the arrays ``measure`` read, so the figure and the tables use the same files)."""
+    study (the arrays ``measure`` read, so the figure and the tables use the same files);
+    one panel per thesis figure group (``PANELS``). The y range follows the mean curves
+    (a band of few repetitions may leave it)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 4.6))
-    for k in names:
-        ret = m[k]["ret"]
-        x = np.arange(1, ret.shape[1] + 1)
-        mean = ret.mean(axis=0)
-        (line,) = ax.plot(x, mean, lw=1.2, label=f"{k} (n={ret.shape[0]})")
-        if ret.shape[0] > 1:
-            h = stats.t.ppf(0.975, ret.shape[0] - 1) * ret.std(axis=0, ddof=1)
-            h /= math.sqrt(ret.shape[0])
-            ax.fill_between(x, mean - h, mean + h, color=line.get_color(), alpha=0.2, lw=0)
-    ax.axhline(ZERO_RETURN, color="0.5", ls=":", lw=1, label="zero action")
-    ax.set_xlabel("trial")
-    ax.set_ylabel("return per trial")
-    ax.set_title("pendulum swing-up: actor-critics and VGBP-LSTD (95 % bands)")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8, ncol=2)
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.8), sharey=True)
+    colours = {k: f"C{i}" for i, k in enumerate(CURVES)}
+    means = []
+    for ax, (title, group) in zip(axes, PANELS, strict=True):
+        for k in (k for k in group if k in names):
+            ret = m[k]["ret"]
+            x = np.arange(1, ret.shape[1] + 1)
+            mean = ret.mean(axis=0)
+            means.append(mean)
+            ax.plot(x, mean, lw=1.2, color=colours[k], label=f"{k} (n={ret.shape[0]})")
+            if ret.shape[0] > 1:
+                h = stats.t.ppf(0.975, ret.shape[0] - 1) * ret.std(axis=0, ddof=1)
+                h /= math.sqrt(ret.shape[0])
+                ax.fill_between(x, mean - h, mean + h, color=colours[k], alpha=0.2, lw=0)
+        ax.axhline(ZERO_RETURN, color="0.5", ls=":", lw=1, label="zero action")
+        ax.set_xlabel("trial")
+        ax.set_title(title, fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right", fontsize=8, ncol=2)
+    if means:
+        lo, hi = min(float(x.min()) for x in means), max(float(x.max()) for x in means)
+        lo, pad = min(lo, ZERO_RETURN), 0.1 * (hi - min(lo, ZERO_RETURN))
+        axes[0].set_ylim(lo - pad, hi + pad)
+    axes[0].set_ylabel("return per trial (95 % band over repetitions)")
+    fig.suptitle("pendulum swing-up, nominal model")
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
@@ -1211,6 +1233,8 @@ def write_doc(root: Path, doc: Path, all_studies: list[Study], args) -> None:
     for s in all_studies:
         r = m.get(s.name)
         what = f"{s.agent} " + " ".join(f"{k}={v}" for k, v in s.overrides.items())
+        if s.variant != "nominal":
+            what += f" (on `{s.variant}`)"
         if r is None:
             lines.append(f"| `{s.name}` | {what} | not run, or another configuration ({s.reps}"
                          f" × {s.trials} planned) |"
@@ -1226,9 +1250,12 @@ def write_doc(root: Path, doc: Path, all_studies: list[Study], args) -> None:
         )
     if fig:
         lines += ["", f"![learning curves]({fig.relative_to(doc.parent).as_posix()})", "",
-                  "Figure: mean return per trial (95 % band) of VAC, NAC (LSTD and TD "
-                  "critics), SAC and VGBP-LSTD on the pendulum, as Figures 4-9, 4-10 and 8-1 "
-                  "would have shown them (their curves are lost in the thesis text)."]  # fmt: skip
+                  "Figure: mean return per trial and its 95 % t-band over the repetitions "
+                  "(n in the legend; the same finished files as the tables). Left: VAC, NAC, "
+                  "TD-VAC, TD-NAC (unnormalised and normalised) and SAC (TD and LSTD "
+                  "critics), as Figures 4-9 and 4-10; right: VAC and VGBP-LSTD, as Figure "
+                  "8-1a. The thesis' figures are lost in its text, so only the shapes its "
+                  "words describe can be compared."]  # fmt: skip
     lines += ["", "## Readings and choices behind these numbers", "", *NOTES]
     doc.parent.mkdir(parents=True, exist_ok=True)
     tmp = doc.with_suffix(".tmp")

@@ -179,3 +179,17 @@ def test_sweep_series_groups_one_at_a_time_points_by_the_key_they_vary(ac, tmp_p
     assert series["q"]["0.001"] is series["lam"]["0.6"]  # the base point, measured once
     assert series["lam"]["0.85"]["n"] == 3 and series["lam"]["0.85"]["trials"] == 4
     assert ac.sweep_series(tmp_path / "absent") is None
+
+
+def test_m6_counts_the_diverged_column_the_return_rule_and_failures(ac):
+    ok = -1000.0 + np.arange(40.0)[None, :]  # learning: no two returns alike
+    below = ok.copy()
+    below[0, 20:32] = -6000.0  # 12 trials below the zero-action return after trial 10
+    frozen = ok.copy()
+    frozen[0, 25:36] = -2000.0  # 11 identical returns: a saturated policy
+    ret = np.vstack([ok, below, frozen, ok])
+    assert ac.m6(ret, 0) == pytest.approx(2 / 4)
+    assert ac.m6(ret, 1) == pytest.approx(3 / 5)  # a failed repetition counts as diverged
+    column = np.zeros((4, 40))
+    column[3, 30:] = 1  # the agent's ϑ ran away in the last repetition
+    assert ac.m6(ret, 0, column) == pytest.approx(3 / 4)
