@@ -302,6 +302,13 @@ def c41_verdict(first: np.ndarray, claim: float = 6.0) -> str:
     return "reproduced within ±50 % (6 outside the CI of the median)"
 
 
+def _sort_key(value: str) -> tuple[int, float | str]:
+    try:
+        return 0, float(value)
+    except ValueError:
+        return 1, value
+
+
 SYMBOL = {"alpha_a": "α_a", "lam": "λ", "eta_c": "η_c", "q": "q", "eta_F": "η_F",
           "angle_eps_deg": "ε_angle", "policy_init": "ϑ₀"}  # fmt: skip
 
@@ -1248,6 +1255,22 @@ def write_doc(root: Path, doc: Path, all_studies: list[Study], args) -> None:
             f"{r['t90']} / {r['band']} | {m4} | {100 * r['success_final']:.0f} % | "
             f"{100 * r['m6']:.0f} % | {'' if upd is None else f'{upd.mean():.1f}'} |"
         )
+    if sweep:
+        lines += ["", f"## The VAC sweep `{SWEEP_NAME}` (C8.6–C8.11)", "",
+                  "One parameter varied at a time around the tuned values (base: q = 1e-3, "
+                  "λ = 0.6, η_c = 0.99, ϑ₀ = 0, ε_angle = 1°, α_a = 0.3); the base point "
+                  "appears in every parameter's rows.", "",
+                  "| parameter | value | reps × trials | M2 final return (95 % CI) | M1 per rep "
+                  "(95 % CI) | M1 of the mean curve | M7 updates/trial |",
+                  "|---|---|---|---|---|---|---|"]  # fmt: skip
+        for key, series in sweep.items():
+            for value, r in sorted(series.items(), key=lambda kv: _sort_key(kv[0])):
+                upd = r.get("updates_per_trial")
+                lines.append(
+                    f"| {SYMBOL.get(key, key)} | {value} | {r['n']} × {r['trials']} | "
+                    f"{fmt_ci(r['final'])} | {fmt_ci(r['m1_ci'], 1)} | {r['t90']} | "
+                    f"{'' if upd is None else f'{np.mean(upd):.1f}'} |"
+                )
     if fig:
         lines += ["", f"![learning curves]({fig.relative_to(doc.parent).as_posix()})", "",
                   "Figure: mean return per trial and its 95 % t-band over the repetitions "
