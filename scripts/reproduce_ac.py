@@ -14,8 +14,17 @@ kept and running the script again continues the others):
                     --sweep-reps x --sweep-trials.
 
     python scripts/reproduce_ac.py                # the budget run: see --reps/--trials
-    python scripts/reproduce_ac.py --full         # the thesis' 48 x 200 (20 for sweeps)
+    python scripts/reproduce_ac.py --full         # the thesis' 48 x 200 (sweeps too)
     python scripts/reproduce_ac.py --report-only  # rewrite the document from the folders
+    python scripts/reproduce_ac.py --only vac-sweep --sweep-reps 10 --sweep-trials 100
+
+Cost: a VAC trial takes about 0.7-1 s of one core on the shared machine (VGBP-LSTD about
+0.4-0.6 s), so the sweep's 13 points cost 13 x sweep-reps x sweep-trials trials: about 3
+CPU-hours at 10 x 100, 12 at THESIS-AC §10's 20 x 200. A sweep folder is tied to its trial
+count and seed (another --sweep-trials needs another --out); more --sweep-reps continue it.
+The document is written from the finished files of each study's own configuration, so
+--report-only must be given the same --reps/--trials/... as the runs (another trial count
+is another configuration and shows as "not run").
 """
 
 from __future__ import annotations
