@@ -23,8 +23,9 @@ Cost: a VAC trial takes about 0.7-1 s of one core on the shared machine (VGBP-LS
 CPU-hours at 10 x 100, 12 at THESIS-AC §10's 20 x 200. A sweep folder is tied to its trial
 count and seed (another --sweep-trials needs another --out); more --sweep-reps continue it.
 The document is written from the finished files of each study's own configuration, so
---report-only must be given the same --reps/--trials/... as the runs (another trial count
-is another configuration and shows as "not run").
+--report-only must be given the same --trials, --div-trials and --sweep-trials as the runs
+(another trial count is another configuration and shows as "not run"); the repetitions are
+whatever finished files there are.
 """
 
 from __future__ import annotations
