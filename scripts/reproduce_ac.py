@@ -19,8 +19,8 @@ kept and running the script again continues the others):
     python scripts/reproduce_ac.py --only vac-sweep --sweep-reps 10 --sweep-trials 100
 
 Cost: a VAC trial takes about 0.7-1 s of one core on the shared machine (VGBP-LSTD about
-0.4-0.6 s), so the sweep's 13 points cost 13 x sweep-reps x sweep-trials trials: about 3
-CPU-hours at 10 x 100, 12 at THESIS-AC §10's 20 x 200. A sweep folder is tied to its trial
+0.4-0.6 s), so the sweep's 15 points cost 15 x sweep-reps x sweep-trials trials: about 3.5
+CPU-hours at 10 x 100, 14 at THESIS-AC §10's 20 x 200. A sweep folder is tied to its trial
 count and seed (another --sweep-trials needs another --out); more --sweep-reps continue it.
 The document is written from the finished files of each study's own configuration, so
 --report-only must be given the same --trials, --div-trials and --sweep-trials as the runs
@@ -141,10 +141,11 @@ VAC_SWEEP = {
     "policy_init": ("zero", "uniform"),  # C8.9: random ϑ₀
     "angle_eps_deg": ("1", "5"),  # C8.10
     "alpha_a": ("0.1", "0.2", "0.3", "0.9"),  # C8.11: Table 4-3's 0.1-0.3, and ×3 (×1/3 = 0.1)
+    "eta_F": ("0.5", "0.9", "0.99"),  # C4.11 (below 0.9) and C8.11 (η_F among the five)
 }
 """The swept values; every other parameter keeps the task file's tuned value (the base
 point: q = 1e-3, λ = 0.6, η_c = 0.99, ϑ₀ = 0, ε_angle = 1°, α_a = 0.3, η_F = 0.9)."""
-TUNING_KEYS = ("alpha_a", "lam", "eta_c", "q")  # C8.11 compares these (η_F: C4.10/C4.11)
+TUNING_KEYS = ("alpha_a", "lam", "eta_c", "eta_F", "q")  # the parameters C8.11 compares
 
 
 def vac_sweep(reps: int, trials: int) -> Sweep:
@@ -753,14 +754,20 @@ def claims(
             "reproduced" if fast < slow else "differs",
             "vac-etaF*",
         )
-        row(
-            "C4.11",
-            "η_F has a modest influence below 0.9",
-            "qualitative",
-            f"final return η_F=0: {fmt_ci(eta['0']['final'])}, η_F=0.9: {fmt_ci(v['final'])}",
-            "not measured: η_F = 0.5 is run with --full only; see C4.10",
-            "vac-etaF0",
-        )
+        if not (sweep and len(sweep.get("eta_F", {})) >= 2):
+            row(
+                "C4.11",
+                "η_F has a modest influence below 0.9",
+                "qualitative",
+                f"final return η_F=0: {fmt_ci(eta['0']['final'])}, η_F=0.9: "
+                f"{fmt_ci(v['final'])} (other parameters differ: Table 4-3)",
+                "not measured: the VAC sweep (η_F alone varied) has not run; see C4.10",
+                "vac-etaF0",
+            )
+    if sweep and len(sweep.get("eta_F", {})) >= 2:
+        measured, judged = interval_verdict(sweep["eta_F"], 0.0, 0.9)
+        row("C4.11", "η_F has a modest influence below 0.9 (8-1)", "qualitative",
+            measured + " (η_F alone varied)", judged, SWEEP_NAME)  # fmt: skip
     vs, ns = m.get("vac-setup"), m.get("nac-setup")
     if v and vs:
         ratio = vs["t90"] / v["t90"]
@@ -1046,7 +1053,7 @@ def claims(
             "C8.11",
             "α_a is the VAC parameter that needs the most tuning",
             "qualitative",
-            measured + " (over the swept values of each; η_F in C4.10)",
+            measured + " (over the swept values of each)",
             judged,
             sw_cmd,
         )
@@ -1086,12 +1093,13 @@ NOTES = [
     "- The VAC sweep (C8.6–C8.11) is one-at-a-time around the task file's tuned values "
     "(`lrsel.sweep`, common random numbers: every point runs the same seeds), over q ∈ "
     "{1e-4, 1e-3, 1e-2}, λ ∈ {0.6, 0.8, 0.85}, η_c ∈ {0.9, 0.95, 0.99, 1}, ϑ₀ ∈ {0, "
-    "random}, ε_angle ∈ {1°, 5°}, α_a ∈ {0.1, 0.2, 0.3, 0.9}: the thesis' intervals, not "
+    "random}, ε_angle ∈ {1°, 5°}, α_a ∈ {0.1, 0.2, 0.3, 0.9}, η_F ∈ {0.5, 0.9, 0.99} "
+    "(for C4.11, η_F alone varied, unlike Table 4-3's studies): the thesis' intervals, not "
     "THESIS-AC §10's wider grids (q down to 1e-5, λ from 0, η_c from 0.5, ε_angle 0.1° and "
     "20°), to fit the budget; so C8.6–C8.8 test 'little influence inside the interval' "
     "and not the degradation outside it. Random ϑ₀ (`policy_init=uniform`) draws each "
-    "entry from U(−3, 3) V, the action box. C8.11 compares the M2 range of α_a, λ, η_c "
-    "and q over their swept values (α_a ×1/3 and ×3 around 0.3; q ×1/10 and ×10, a wider "
+    "entry from U(−3, 3) V, the action box. C8.11 compares the M2 range of α_a, λ, η_c, "
+    "η_F and q over their swept values (α_a ×1/3 and ×3 around 0.3; q ×1/10 and ×10, a wider "
     "factor, so the comparison favours q rather than α_a).",
     "- The success flag (|θ| < 0.1 over the last 0.5 s) is judged on the exploring "
     "trials (σ = 1 V): VAC rarely holds it 5 trials in a row (M4 'never') although its "
@@ -1268,7 +1276,8 @@ def write_doc(root: Path, doc: Path, all_studies: list[Study], args) -> None:
     if sweep:
         lines += ["", f"## The VAC sweep `{SWEEP_NAME}` (C8.6–C8.11)", "",
                   "One parameter varied at a time around the tuned values (base: q = 1e-3, "
-                  "λ = 0.6, η_c = 0.99, ϑ₀ = 0, ε_angle = 1°, α_a = 0.3); the base point "
+                  "λ = 0.6, η_c = 0.99, ϑ₀ = 0, ε_angle = 1°, α_a = 0.3, η_F = 0.9); the base "
+                  "point "
                   "appears in every parameter's rows.", "",
                   "| parameter | value | reps × trials | M2 final return (95 % CI) | M1 per rep "
                   "(95 % CI) | M1 of the mean curve | M7 updates/trial |",
