@@ -1123,7 +1123,8 @@ NOTES = [
     "−50000 and the exploring ϑ = 0 policy near −43000: `nac-td` (normalised) −59737 → "
     "−22549 → −18601, `sac` −55755 → −39413 → −30982 learn; `vac-lstd` (−41872 → −42663), "
     "`vac-td` (−47245 → −42728) and `nac-lstd` (−51831 → −50982) do not learn in 50 "
-    "trials. `vac-lstd` with α_a = 10⁻³ reaches −26000 in some trials but oscillates.",
+    "trials. `vac-lstd` with α_a = 10⁻³ reaches −26000 in some trials but oscillates. "
+    "An early check; the defaults' evidence is in [actor-critic-arm.md](actor-critic-arm.md).",
     "- Setup: `vac-setup` and `nac-setup` learn from scratch on lrsel's `setup` twin of the "
     "pendulum (friction, gearbox inertia, one-step delay, finite-difference velocity, "
     "faults, reward from the sensors); the delay is present as in the thesis' VAC/NAC "
