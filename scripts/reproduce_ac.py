@@ -1197,10 +1197,14 @@ def counts_line(m: dict, sweep: dict | None, all_studies: list[Study]) -> str:
     """The repetition × trial counts actually used per study (from the finished files)."""
     parts = [f"`{s.name}` {m[s.name]['n']} × {m[s.name]['trials']}" for s in all_studies
              if s.name in m]  # fmt: skip
-    text = "Repetitions × trials used (counted from the finished files): " + ", ".join(parts)
+    text = "Repetitions × trials used (counted from the finished files): " + (
+        ", ".join(parts) or "none"
+    )
     missing = [s.name for s in all_studies if s.name not in m]
     if missing:
-        text += "; not run: " + ", ".join(f"`{k}`" for k in missing)
+        text += "; not run (or only files of another configuration): " + ", ".join(
+            f"`{k}`" for k in missing
+        )
     if sweep:
         pts = {(k, v): r for k, series in sweep.items() for v, r in series.items()}
         ns = sorted({(r["n"], r["trials"]) for r in pts.values()})
