@@ -1019,6 +1019,9 @@ def claims(
             ("C8.4", "VAC is strongly affected by the setup, VGBP is not"),
         ):
             row(cid, text, "setup", "—", NM + ": the study `vgbp-setup` has not run")
+    elif not (v and vsg):
+        row("C8.4", "VAC is strongly affected by the setup, VGBP is not", "setup", "—",
+            NM + ": the studies `vac` and `vac-setup` have not both run")  # fmt: skip
     if not (vgs and vsg):
         row(
             "C8.5",
