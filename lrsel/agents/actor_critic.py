@@ -341,7 +341,7 @@ class LstdQActorCritic(PolicyGradientActorCritic):
         p = self.p
         return LstdQCritic(
             self.critic_features, self.policy.n_params, self.task.discount, p["lam"], p["q"],
-            mode="per_step", cond_warn=None,
+            mode="factored", cond_warn=None,
         )  # fmt: skip
 
 

@@ -3,6 +3,7 @@
 from lrsel.critics.base import Critic, LinearCritic, trace_factor
 from lrsel.critics.llr_critic import LlrCritic
 from lrsel.critics.lstd import IllConditionedWarning, LstdCritic, LstdSystem
+from lrsel.critics.lstd_factored import FactoredLstdSystem
 from lrsel.critics.lstdq import LstdQCritic
 from lrsel.critics.td import TdCritic
 from lrsel.critics.tdq import TdQCritic
@@ -14,6 +15,7 @@ __all__ = [
     "TdCritic",
     "LstdCritic",
     "LstdSystem",
+    "FactoredLstdSystem",
     "LstdQCritic",
     "TdQCritic",
     "LlrCritic",

@@ -29,6 +29,7 @@ import numpy as np
 from lrsel.checks import as_int, as_scalar, as_unit, as_vector
 from lrsel.critics.base import LinearValue, TraceDecay, trace_factor
 from lrsel.critics.lstd import LstdStatistics, LstdSystem
+from lrsel.critics.lstd_factored import DEFAULT_CAP, FactoredLstdSystem
 from lrsel.features.base import Features
 
 __all__ = ["LstdQCritic"]
@@ -53,9 +54,15 @@ class LstdQCritic(LstdStatistics, LinearValue):
         ``b₀``, scalar or ``(n_c + n_w,)``, default 0.
     mode:
         ``"per_step"`` (θ and w after every step, by Sherman–Morrison; what the angle test of
-        Algorithm 4.1 needs) or ``"batched"`` (solved every ``block_trials`` trials).
+        Algorithm 4.1 needs), ``"factored"`` (θ and w after every step from the LU factors of
+        A and Woodbury terms, :class:`lrsel.critics.FactoredLstdSystem`: the same solution
+        to rounding, several times faster when the critic forgets often, as VAC and NAC do;
+        ``cond`` is then LAPACK's estimate) or ``"batched"`` (solved every ``block_trials``
+        trials).
     trace_decay, block_trials, cond_warn, buffer_rows:
-        As in :class:`lrsel.critics.LstdCritic`.
+        As in :class:`lrsel.critics.LstdCritic` (``buffer_rows`` is unused by ``"factored"``).
+    cap:
+        ``"factored"`` only: Woodbury terms kept before A is refactorised, default 32.
 
     ``observe(s, r, s', terminal, psi)`` returns the TD error of the Q estimate,
     ``r + γ V(s') - V(s) - ψᵀw``, before the update.
@@ -69,15 +76,18 @@ class LstdQCritic(LstdStatistics, LinearValue):
         lam: float = 0.6,
         q: float = 1e-3,
         b0: np.ndarray | float = 0.0,
-        mode: Literal["per_step", "batched"] = "per_step",
+        mode: Literal["per_step", "batched", "factored"] = "per_step",
         trace_decay: TraceDecay = "lambda",
         block_trials: int = 1,
         cond_warn: float | None = 1e8,
         buffer_rows: int = 256,
+        cap: int = DEFAULT_CAP,
     ) -> None:
         super().__init__(features)
-        if mode not in ("per_step", "batched"):
-            raise ValueError(f"mode: expected 'per_step' or 'batched', got {mode!r}")
+        if mode not in ("per_step", "batched", "factored"):
+            raise ValueError(
+                f"mode: expected 'per_step', 'batched' or 'factored', got {mode!r}"
+            )
         self.n_w = as_int(n_policy_params, "n_policy_params", minimum=1)
         self.gamma = as_unit(gamma, "gamma")
         self.lam = as_unit(lam, "lam")
@@ -86,7 +96,10 @@ class LstdQCritic(LstdStatistics, LinearValue):
         self.mode = mode
         self.block_trials = as_int(block_trials, "block_trials", minimum=1)
         n = self.n_features + self.n_w
-        self.system = LstdSystem(n, q, b0, mode == "per_step", buffer_rows, cond_warn)
+        if mode == "factored":
+            self.system: LstdSystem = FactoredLstdSystem(n, q, b0, cond_warn, cap)
+        else:
+            self.system = LstdSystem(n, q, b0, mode == "per_step", buffer_rows, cond_warn)
         self.trace = np.zeros(n)
         self._hat = np.zeros(n)
         self._u = np.empty(n)
