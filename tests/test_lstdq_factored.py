@@ -209,7 +209,7 @@ def test_lstdq_factored_equals_the_equations_and_the_recursive_mode():
     fac = LstdQCritic(f, n_w, gamma, lam, q, mode="factored", cond_warn=None, cap=16)
     rec = LstdQCritic(f, n_w, gamma, lam, q, mode="per_step", cond_warn=None)
     A, b = q * np.eye(n), np.zeros(n)
-    for t, trial in enumerate(lstdq_data(f, n_w, 4, 40, rng)):
+    for trial in lstdq_data(f, n_w, 4, 40, rng):
         e = np.zeros(n)
         for k, (s, r, s2, term, psi) in enumerate(trial):
             hat = np.r_[f(s), psi]  # eq 2-58

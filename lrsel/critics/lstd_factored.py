@@ -40,7 +40,6 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-import scipy.linalg as sla
 from scipy.linalg import blas, lapack
 
 from lrsel import kernels
@@ -112,7 +111,7 @@ class FactoredLstdSystem(LstdSystem):
             self._refactor()
             return delta
         z = self._Z[m]
-        z[:] = sla.lu_solve(self._lu, e, check_finite=False)
+        z[:] = lapack.dgetrs(self._lu[0], self._lu[1], e)[0]
         if self._scale != 1.0:
             z /= self._scale
         self._y += r * z
@@ -151,6 +150,15 @@ class FactoredLstdSystem(LstdSystem):
             self._lu = None
 
     # -- solving -----------------------------------------------------------------------
+    def _factor(self) -> bool:
+        """LU factors of A (LAPACK ``getrf`` directly); False if A is exactly singular."""
+        self.flush()
+        if self._lu is None:
+            lu, piv, info = lapack.dgetrf(self.A)
+            self._lu = (lu, piv)
+            return info == 0
+        return bool(np.all(np.diagonal(self._lu[0]) != 0.0))
+
     def _refactor(self) -> None:
         """LU of the current A, θ = y = A⁻¹b (pseudo-inverse with a warning if singular)."""
         self.flush()
@@ -158,7 +166,7 @@ class FactoredLstdSystem(LstdSystem):
         self._scale = 1.0
         self.refactorisations += 1
         if self._factor():
-            self._y = sla.lu_solve(self._lu, self.b, check_finite=False)
+            self._y = lapack.dgetrs(self._lu[0], self._lu[1], self.b)[0]
             self.theta = self._y.copy()
         else:
             self._lu = None  # singular: no Woodbury base; the next step refactorises

@@ -85,9 +85,7 @@ class LstdQCritic(LstdStatistics, LinearValue):
     ) -> None:
         super().__init__(features)
         if mode not in ("per_step", "batched", "factored"):
-            raise ValueError(
-                f"mode: expected 'per_step', 'batched' or 'factored', got {mode!r}"
-            )
+            raise ValueError(f"mode: expected 'per_step', 'batched' or 'factored', got {mode!r}")
         self.n_w = as_int(n_policy_params, "n_policy_params", minimum=1)
         self.gamma = as_unit(gamma, "gamma")
         self.lam = as_unit(lam, "lam")
