@@ -18,6 +18,18 @@ It is built from the same parts as :class:`lrsel.critics.LstdCritic` — an
 :class:`lrsel.critics.LstdSystem` on ``n_c + n_w`` unknowns and the state-value reading
 ``V(s) = θᵀφ_c(s)`` of :class:`lrsel.critics.LinearValue` — but it is not a state-value
 critic: its ``observe`` needs ψ. ``V(s)`` is also Q at the policy mean, where ψ = 0.
+
+``mode="factored"`` (:class:`lrsel.critics.FactoredLstdSystem`, what ``vac-lstd`` and
+``nac-lstd`` use) gives the same θ and w after every step as ``"per_step"`` to rounding,
+from the LU factors of A and Woodbury terms instead of B = A⁻¹, so that the discount after
+every actor update costs one LU instead of LU + inverse. Measured on the pendulum (n = 200,
+seed 0, 40 trials, single-threaded OpenBLAS, CPU seconds of the run on a machine at load 7-10):
+vac-lstd 15.1-16.1 s → 7.8 s, nac-lstd 9.1-11.8 s → 5.6-6.4 s. The learning curves change in
+the last bits only at first (the first five trial returns of seed 0 agree to ≲ 1e-9
+relative); as the actor's angle test and steps feed back, the rounding differences grow
+over a run like any change of floating-point order would (see the commit message for the
+seeded comparison of final returns). ``cap`` = 32 from a per-step benchmark at n = 200
+(caps 16-64 within noise of each other; 8 and 128 slower).
 """
 
 from __future__ import annotations
