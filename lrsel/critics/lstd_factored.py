@@ -89,7 +89,9 @@ class FactoredLstdSystem(LstdSystem):
         super().reset()
         self.B = None
         self.refactorisations = 0
-        self._scale = 1.0  # A_f = _scale · (the matrix whose LU is _lu)
+        # A_f = _scale · M, _lu the LU factors of Mᵀ (A is C-ordered: its transpose is the
+        # Fortran array LAPACK factors without a transposing copy; solves use trans=1)
+        self._scale = 1.0
         self._y = self.theta.copy()  # A_f⁻¹ b
         # A₀ = qI: its LU is I·q with no pivoting (getrf of a diagonal matrix)
         self._lu = (np.eye(self.n) * self.q, np.arange(self.n, dtype=np.int32))
@@ -111,7 +113,7 @@ class FactoredLstdSystem(LstdSystem):
             self._refactor()
             return delta
         z = self._Z[m]
-        z[:] = lapack.dgetrs(self._lu[0], self._lu[1], e)[0]
+        z[:] = lapack.dgetrs(self._lu[0], self._lu[1], e, trans=1)[0]
         if self._scale != 1.0:
             z /= self._scale
         self._y += r * z
@@ -154,7 +156,7 @@ class FactoredLstdSystem(LstdSystem):
         """LU factors of A (LAPACK ``getrf`` directly); False if A is exactly singular."""
         self.flush()
         if self._lu is None:
-            lu, piv, info = lapack.dgetrf(self.A)
+            lu, piv, info = lapack.dgetrf(self.A.T)
             self._lu = (lu, piv)
             return info == 0
         return bool(np.all(np.diagonal(self._lu[0]) != 0.0))
@@ -166,7 +168,7 @@ class FactoredLstdSystem(LstdSystem):
         self._scale = 1.0
         self.refactorisations += 1
         if self._factor():
-            self._y = lapack.dgetrs(self._lu[0], self._lu[1], self.b)[0]
+            self._y = lapack.dgetrs(self._lu[0], self._lu[1], self.b, trans=1)[0]
             self.theta = self._y.copy()
         else:
             self._lu = None  # singular: no Woodbury base; the next step refactorises
@@ -190,7 +192,8 @@ class FactoredLstdSystem(LstdSystem):
             cond = np.inf
         else:
             anorm = float(np.abs(self.A).sum(axis=0).max()) / self._scale
-            rcond, _ = lapack.dgecon(self._lu[0], anorm, norm="1")
+            # cond_1(A) = cond_∞(Aᵀ), and ‖Aᵀ‖_∞ = ‖A‖₁
+            rcond, _ = lapack.dgecon(self._lu[0], anorm, norm="I")
             cond = np.inf if rcond == 0.0 else 1.0 / rcond
         self.cond = cond
         if self.cond_warn is not None and not cond <= self.cond_warn:
