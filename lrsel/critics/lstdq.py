@@ -27,8 +27,11 @@ seed 0, 40 trials, single-threaded OpenBLAS, CPU seconds of the run on a machine
 vac-lstd 15.1-16.1 s → 7.8 s, nac-lstd 9.1-11.8 s → 5.6-6.4 s. The learning curves change in
 the last bits only at first (the first five trial returns of seed 0 agree to ≲ 1e-9
 relative); as the actor's angle test and steps feed back, the rounding differences grow
-over a run like any change of floating-point order would (see the commit message for the
-seeded comparison of final returns). ``cap`` = 32 from a per-step benchmark at n = 200
+over a run like any change of floating-point order would. Seeds 1-6, 20 trials, before/after:
+trial-1 returns agree to ≤ 3e-14 relative, trials 1-5 to ≤ 3e-8; returns first differ by
+> 1e-6 relative at trial 6-21 (vac-lstd) and 12-21 (nac-lstd); the mean return of trials
+16-20 differs by −32 ± 83 (vac-lstd, paired sd, Wilcoxon p = 0.44) and +14 ± 29 (nac-lstd,
+p = 0.44): statistically the same. ``cap`` = 32 from a per-step benchmark at n = 200
 (caps 16-64 within noise of each other; 8 and 128 slower).
 """
 
