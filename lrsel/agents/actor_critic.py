@@ -10,7 +10,8 @@ set of basis functions", 4-2-2), the Gaussian policy a ~ 𝒩(ϑᵀφ(s), σ²) 
   critic is TD(λ) on V (λ = 0 is eq 2-42), or per-step LSTD(λ) with ``critic=lstd``
   (the toolbox's actorcriticLSTDLambda; δ is then computed with the LSTD θ). Every step
   is an actor update.
-* ``vac-lstd``: Algorithm 4.1. LSTD-Q(λ) on [φ; ψ] (per step, Sherman–Morrison); when the
+* ``vac-lstd``: Algorithm 4.1. LSTD-Q(λ) on [φ; ψ] (θ, w = A⁻¹b after every step, from LU
+  factors of A and Woodbury terms: ``LstdQCritic(mode="factored")``); when the
   angle between the two newest natural gradients w is ≤ ε_angle, ϑ ← ϑ + α_a F w with
   F = Φ/N (4-5 … 4-9), then A ← η_c A + (1 − η_c) A₀, b ← η_c b, e ← η_c e (4-10) and
   Φ, N ← η_F Φ, η_F N.
