@@ -18,6 +18,21 @@ It is built from the same parts as :class:`lrsel.critics.LstdCritic` — an
 :class:`lrsel.critics.LstdSystem` on ``n_c + n_w`` unknowns and the state-value reading
 ``V(s) = θᵀφ_c(s)`` of :class:`lrsel.critics.LinearValue` — but it is not a state-value
 critic: its ``observe`` needs ψ. ``V(s)`` is also Q at the policy mean, where ψ = 0.
+
+``mode="factored"`` (:class:`lrsel.critics.FactoredLstdSystem`, what ``vac-lstd`` and
+``nac-lstd`` use) gives the same θ and w after every step as ``"per_step"`` to rounding,
+from the LU factors of A and Woodbury terms instead of B = A⁻¹, so that the discount after
+every actor update costs one LU instead of LU + inverse. Measured on the pendulum (n = 200,
+seed 0, 40 trials, single-threaded OpenBLAS, CPU seconds of the run on a machine at load 7-10):
+vac-lstd 15.1-16.1 s → 7.8 s, nac-lstd 9.1-11.8 s → 5.6-6.4 s. The learning curves change in
+the last bits only at first (the first five trial returns of seed 0 agree to ≲ 1e-9
+relative); as the actor's angle test and steps feed back, the rounding differences grow
+over a run like any change of floating-point order would. Seeds 1-6, 20 trials, before/after:
+trial-1 returns agree to ≤ 3e-14 relative, trials 1-5 to ≤ 3e-8; returns first differ by
+> 1e-6 relative at trial 6-21 (vac-lstd) and 12-21 (nac-lstd); the mean return of trials
+16-20 differs by −32 ± 83 (vac-lstd, paired sd, Wilcoxon p = 0.44) and +14 ± 29 (nac-lstd,
+p = 0.44): statistically the same. ``cap`` = 32 from a per-step benchmark at n = 200
+(caps 16-64 within noise of each other; 8 and 128 slower).
 """
 
 from __future__ import annotations
@@ -29,6 +44,7 @@ import numpy as np
 from lrsel.checks import as_int, as_scalar, as_unit, as_vector
 from lrsel.critics.base import LinearValue, TraceDecay, trace_factor
 from lrsel.critics.lstd import LstdStatistics, LstdSystem
+from lrsel.critics.lstd_factored import DEFAULT_CAP, FactoredLstdSystem
 from lrsel.features.base import Features
 
 __all__ = ["LstdQCritic"]
@@ -53,9 +69,15 @@ class LstdQCritic(LstdStatistics, LinearValue):
         ``b₀``, scalar or ``(n_c + n_w,)``, default 0.
     mode:
         ``"per_step"`` (θ and w after every step, by Sherman–Morrison; what the angle test of
-        Algorithm 4.1 needs) or ``"batched"`` (solved every ``block_trials`` trials).
+        Algorithm 4.1 needs), ``"factored"`` (θ and w after every step from the LU factors of
+        A and Woodbury terms, :class:`lrsel.critics.FactoredLstdSystem`: the same solution
+        to rounding, several times faster when the critic forgets often, as VAC and NAC do;
+        ``cond`` is then LAPACK's estimate) or ``"batched"`` (solved every ``block_trials``
+        trials).
     trace_decay, block_trials, cond_warn, buffer_rows:
-        As in :class:`lrsel.critics.LstdCritic`.
+        As in :class:`lrsel.critics.LstdCritic` (``buffer_rows`` is unused by ``"factored"``).
+    cap:
+        ``"factored"`` only: Woodbury terms kept before A is refactorised, default 32.
 
     ``observe(s, r, s', terminal, psi)`` returns the TD error of the Q estimate,
     ``r + γ V(s') - V(s) - ψᵀw``, before the update.
@@ -69,15 +91,16 @@ class LstdQCritic(LstdStatistics, LinearValue):
         lam: float = 0.6,
         q: float = 1e-3,
         b0: np.ndarray | float = 0.0,
-        mode: Literal["per_step", "batched"] = "per_step",
+        mode: Literal["per_step", "batched", "factored"] = "per_step",
         trace_decay: TraceDecay = "lambda",
         block_trials: int = 1,
         cond_warn: float | None = 1e8,
         buffer_rows: int = 256,
+        cap: int = DEFAULT_CAP,
     ) -> None:
         super().__init__(features)
-        if mode not in ("per_step", "batched"):
-            raise ValueError(f"mode: expected 'per_step' or 'batched', got {mode!r}")
+        if mode not in ("per_step", "batched", "factored"):
+            raise ValueError(f"mode: expected 'per_step', 'batched' or 'factored', got {mode!r}")
         self.n_w = as_int(n_policy_params, "n_policy_params", minimum=1)
         self.gamma = as_unit(gamma, "gamma")
         self.lam = as_unit(lam, "lam")
@@ -86,7 +109,10 @@ class LstdQCritic(LstdStatistics, LinearValue):
         self.mode = mode
         self.block_trials = as_int(block_trials, "block_trials", minimum=1)
         n = self.n_features + self.n_w
-        self.system = LstdSystem(n, q, b0, mode == "per_step", buffer_rows, cond_warn)
+        if mode == "factored":
+            self.system: LstdSystem = FactoredLstdSystem(n, q, b0, cond_warn, cap)
+        else:
+            self.system = LstdSystem(n, q, b0, mode == "per_step", buffer_rows, cond_warn)
         self.trace = np.zeros(n)
         self._hat = np.zeros(n)
         self._u = np.empty(n)
