@@ -321,10 +321,11 @@ def test_lstdq_with_a_prior_of_its_own_on_w_equals_the_direct_solution():
     b0 = RNG.normal(size=n)
     crit = {
         m: LstdQCritic(f, n_w, gamma=gamma, lam=lam, q=q, q_w=q_w, b0=b0, mode=m)
-        for m in ("per_step", "batched")
+        for m in ("per_step", "factored", "batched")
     }
     A0 = np.diag(np.r_[np.full(nc, q), np.full(n_w, q_w)])
-    np.testing.assert_allclose(crit["per_step"].w, b0[nc:] / q_w)  # θ₀ = A₀⁻¹ b₀
+    for m in ("per_step", "factored"):
+        np.testing.assert_allclose(crit[m].w, b0[nc:] / q_w)  # θ₀ = A₀⁻¹ b₀
     A, b = A0.copy(), b0.copy()
     for trial in range(3):
         e = np.zeros(n)
