@@ -48,10 +48,11 @@ Choices the thesis leaves open, documented here:
 * NAC's A₀ and ε_angle are VAC's (10⁻³ I, 1°);
 * ``q_w`` (ours; default: q, the thesis' A₀ = qI) gives LSTD-Q's w block its own prior
   q_w I (:class:`lrsel.critics.LstdQCritic`). The natural gradient w = F⁻¹∇J is large along
-  the directions of F the trajectories hardly excite; with one A₀ = 10⁻³ I the arm's (4-D,
-  81 RBFs, ψ ∝ 1/σ = 20/N m) w puts ~99.7 % of its norm there, so NAC's normalised step
-  barely moves μ on the visited states (docs/results/actor-critic-arm.md). VAC's F w
-  cancels those directions (the thesis' 4-14, 4-15) and needs no damping;
+  the directions of F the trajectories hardly excite; with one A₀ = 10⁻³ I on the arm (4-D,
+  81 RBFs, ψ ∝ 1/σ = 20/N m) a normalised NAC step of length α_a moves μ on the visited
+  states by only ~0.002 α_a RMS (0.02 α_a on the pendulum), the rest is a random walk of the
+  other weights; q_w = 100 raises it to ~0.08 α_a (docs/results/actor-critic-arm.md). VAC's
+  F w cancels those directions (the thesis' 4-14, 4-15) and needs no damping;
 * SAC's parameters are not in the thesis. Ours on the pendulum (α_a = 0.005, α_c = 0.2,
   λ = 0.95) come from 10 one-seed runs of 40–60 trials: with TD-VAC's α_a = 0.05 the policy
   improves for ~10 trials and then drifts away (the step α δ ε φ is a random walk where the
