@@ -46,6 +46,9 @@ ROOT = Path(__file__).resolve().parents[1]
 PEND = "pendulum-swingup"
 CMD = "python scripts/reproduce_hessian.py"
 REPORT_ONLY = False
+# The VAC α_a study: Table 4-3's tuned α_a (0.1, 0.2, 0.3, chosen per η_F) widened by one
+# point each way (THESIS-AC §3.8 item 8); the thesis prints no α_a sweep itself.
+ALPHAS = (0.05, 0.1, 0.2, 0.3, 0.5)
 
 
 def stored(path: Path, compute):
@@ -240,18 +243,20 @@ def h2_critic(trials: int, theta=0.0) -> dict:
     return stats
 
 
-def asp_pendulum(iterations: int, chi: float = 0.1, theta=0.0) -> dict:
+def asp_pendulum(iterations: int, chi: float = 0.1, theta=0.0, seed: int = 0) -> dict:
     """C5.9 at ϑ: each ASP iteration runs one trial at ϑ + χΓ and one at ϑ − χΓ, each with
-    a fresh critic, and uses the difference of their vanilla gradients (F w)."""
+    a fresh critic, and uses the difference of their vanilla gradients (F w). ``seed`` 0 is
+    the first measurement's stream; seed s > 0 draws Γ and the trials from other seeds."""
     n = 100
     base = np.zeros(n) + theta
-    rng = np.random.default_rng(59)
+    rng = np.random.default_rng(59 if seed == 0 else (59, seed))
+    off = 10_000 + 1_000_000 * seed
     est = Asp(n, chi)
     changes, snapshots = [], []
     for i in range(1, iterations + 1):
         G = est.perturbation(rng)
-        plus = gradient_estimates(base + chi * G, 1, seed=10_000 + 2 * i)[0]["Fw"]
-        minus = gradient_estimates(base - chi * G, 1, seed=10_001 + 2 * i)[0]["Fw"]
+        plus = gradient_estimates(base + chi * G, 1, seed=off + 2 * i)[0]["Fw"]
+        minus = gradient_estimates(base - chi * G, 1, seed=off + 1 + 2 * i)[0]["Fw"]
         est.update(plus - minus, G)
         snapshots.append(est.hessian().copy())
         if i > 20:
@@ -259,8 +264,42 @@ def asp_pendulum(iterations: int, chi: float = 0.1, theta=0.0) -> dict:
             changes.append(float(np.linalg.norm(H - old) / np.linalg.norm(H)))
     converged = next((i + 21 for i, c in enumerate(changes) if c < 0.05), None)
     return {"eig": eig_stats(est.hessian()[None]), "iterations": iterations, "chi": chi,
-            "first_change_below_5pct": converged,
-            "change_at_end": changes[-1] if changes else None}  # fmt: skip
+            "first_change_below_5pct": converged, "seed": seed,
+            "change_at_end": changes[-1] if changes else None,
+            "change_at": {str(k): changes[k - 21] for k in (50, 100, 200, 400)
+                          if 21 <= k <= iterations},
+            "eigs": np.linalg.eigvalsh(est.hessian()).tolist()}  # fmt: skip
+
+
+def asp_seeds(out: Path, label: str, theta, seeds: int, iterations: int, chi: float = 0.1):
+    """C5.9 over seeds at one ϑ: one JSON per seed (seed 0 at ϑ = 0 is the file of the first
+    measurement), and the spread over seeds of λ_max, λ_min, λ_absmax and the change."""
+    runs = []
+    for sd in range(seeds):
+        tag = "" if label == "zero" else f"_{label}"
+        chi_tag = "" if chi == 0.1 else f"_chi{chi:g}"
+        name = f"asp_pendulum{tag}_{iterations}{chi_tag}" + (f"_seed{sd}" if sd else "")
+        path = out / f"{name}.json"
+        if REPORT_ONLY and not path.is_file():
+            continue
+        runs.append(stored(path, lambda s=sd: asp_pendulum(iterations, chi, theta, s)))
+    if not runs:
+        return None
+
+    def spread(vals):
+        v = np.asarray([np.nan if x is None else x for x in vals], float)
+        if not np.isfinite(v).all():
+            return [None, None]
+        return [float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else 0.0]
+
+    lmax = [r["eig"]["lam_max"][0] for r in runs]
+    lmin = [r["eig"]["lam_min"][0] for r in runs]
+    labs = [r["eig"]["lam_absmax"][0] for r in runs]
+    return {"seeds": len(runs), "iterations": iterations, "chi": chi,
+            "lam_max": spread(lmax), "lam_min": spread(lmin), "lam_absmax": spread(labs),
+            "negative_definite": float(np.mean([m < 0 for m in lmax])),
+            "change_at_end": spread([r["change_at_end"] for r in runs]),
+            "converged": [r["first_change_below_5pct"] for r in runs]}  # fmt: skip
 
 
 def _register_fixed() -> None:
@@ -351,6 +390,85 @@ def bfgs_noise() -> dict:
     return out
 
 
+# -- Table 5-2 (C5.6, C5.7): BFGS along VAC's and NAC's own actor updates ----------------
+def stored_reps(path: Path, reps: int, compute_one) -> list:
+    """Per-repetition results in one JSON list at ``path``: the missing ones up to ``reps``
+    are computed in order and the file is rewritten after each (a rerun continues)."""
+    done = json.loads(path.read_text()) if path.is_file() else []
+    if len(done) < reps and not REPORT_ONLY:
+        print(f"== {path.stem}: {len(done)} -> {reps}", flush=True)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        for r in range(len(done), reps):
+            done.append(compute_one(r))
+            write_json(path, done, indent=None)
+    return done[:reps]
+
+
+def bfgs_trial(agent: str, theta0: np.ndarray, rep: int) -> dict:
+    """One trial of ``agent`` (tuned parameters, ``actor_step=fixed``) from ϑ₀ with its
+    gradient log; BFGS (5-19, 5-20) along its actor updates from H₀ = I (as printed) and
+    from H₀ = −I (THESIS-AC §4.5's variant)."""
+    from lrsel.bfgs_along import bfgs_along, update_path
+    from lrsel.experiment import new_agent
+
+    spec = load_spec(PEND)
+    params = agent_class(agent).resolve_params(spec, {"record_gradients": True})
+    config = RunConfig(PEND, agent, params, trials=1, seed=52)
+    ag = new_agent(config, rep)
+    ag.policy.params = theta0
+    rows = run_repetition(config, rep, agent=ag)
+    thetas, J, _ = update_path(ag.gradients.arrays(), theta0, ag.step_kind, params["alpha_a"])
+    out = {"updates": int(len(J)), "return": float(rows[0][1])}
+    for h0 in (1.0, -1.0):
+        est = bfgs_along(thetas, J, h0)
+        key = "plus" if h0 > 0 else "minus"
+        out[key] = {"eigs": np.linalg.eigvalsh(est.hessian()).tolist(),
+                    "changes": est.changes, "skipped": est.skipped}  # fmt: skip
+    return out
+
+
+def bfgs_summary(reps: list[dict]) -> dict:
+    """Table 5-2's statistics over the repetitions, per H₀, and C5.7's convergence test:
+    the mean relative change ‖H̃_{k+1} − H̃_k‖/‖H̃_k‖ over the second half of each trial's
+    updates against the first half."""
+    from lrsel.bfgs_along import table_5_2
+
+    out = {"reps": len(reps), "updates": [float(np.mean([r["updates"] for r in reps])),
+                                          int(min(r["updates"] for r in reps)),
+                                          int(max(r["updates"] for r in reps))]}  # fmt: skip
+    n = len(reps[0]["plus"]["eigs"])
+    out["share_2k_below_n"] = float(np.mean([2 * r["updates"] < n for r in reps]))
+    for key in ("plus", "minus"):
+        t = table_5_2([r[key]["eigs"] for r in reps])
+        ratios = []
+        for r in reps:
+            ch = np.asarray(r[key]["changes"], float)
+            if ch.size >= 4:
+                h = ch.size // 2
+                ratios.append(float(ch[h:].mean() / ch[:h].mean()))
+        t["change_ratio_median"] = float(np.median(ratios)) if ratios else None
+        t["settles"] = float(np.mean(np.array(ratios) < 0.5)) if ratios else None
+        t["first_half_change_median"] = float(np.median([
+            np.mean(r[key]["changes"][: len(r[key]["changes"]) // 2]) for r in reps
+            if len(r[key]["changes"]) >= 4]))  # fmt: skip
+        out[key] = t
+    return out
+
+
+def bfgs_pendulum(out: Path, reps: int, theta_star) -> dict:
+    """Table 5-2: per gradient (VAC: F w; NAC: w) and ϑ₀ ∈ {ϑ*, 0}, ``reps`` one-trial runs."""
+    res = {}
+    for agent, grad in (("vac-lstd", "vanilla"), ("nac-lstd", "natural")):
+        for label, theta0 in (("star", theta_star), ("zero", np.zeros(100))):
+            if theta0 is None:
+                continue
+            data = stored_reps(out / f"bfgs_{agent}_{label}.json", reps,
+                               lambda r, a=agent, t=theta0: bfgs_trial(a, t, r))  # fmt: skip
+            if data:
+                res[f"{grad}_{label}"] = bfgs_summary(data)
+    return res
+
+
 # -- parameter-free studies -------------------------------------------------------------
 def study(
     root: Path, name: str, agent: str, overrides: dict, reps: int, trials: int = 200,
@@ -380,7 +498,8 @@ def tail_stats(run_dir: Path) -> dict | None:
     per = ret[:, -tail:].mean(1)
     mean, lo, hi = mean_ci(per[:, None])
     out = {"final": float(mean[0]), "ci": [float(lo[0]), float(hi[0])],
-           "reps": int(ret.shape[0]), "per_rep": per.tolist()}  # fmt: skip
+           "reps": int(ret.shape[0]), "trials": int(ret.shape[1]),
+           "per_rep": per.tolist()}  # fmt: skip
     if (run_dir / "summary.json").is_file():
         summary = json.loads((run_dir / "summary.json").read_text())
         out["t90"] = summary.get("interaction_s_to_90pct")
@@ -397,6 +516,31 @@ def main(argv=None) -> int:
     ap.add_argument("--h2-trials", type=int, default=50)
     ap.add_argument("--grad-trials", type=int, default=100)
     ap.add_argument("--asp-iterations", type=int, default=200)
+    ap.add_argument(
+        "--asp-seeds",
+        type=int,
+        default=3,
+        help="ASP on the pendulum: seeds at ϑ* and at ϑ = 0 (0: skip)",
+    )
+    ap.add_argument(
+        "--bfgs-reps",
+        type=int,
+        default=100,
+        help="Table 5-2: one-trial VAC/NAC runs per ϑ₀ (thesis: 100)",
+    )
+    ap.add_argument(
+        "--vac-reps",
+        type=int,
+        default=5,
+        help="VAC α_a study and actor_step=eig: repetitions per setting",
+    )
+    ap.add_argument("--vac-trials", type=int, default=200)
+    ap.add_argument(
+        "--alphas",
+        type=lambda t: [float(x) for x in t.split(",")],
+        default=list(ALPHAS),
+        help="the VAC α_a study, comma-separated",
+    )
     ap.add_argument("--only", choices=("hessian", "free"), default=None)
     ap.add_argument("--report-only", action="store_true",
                     help="run nothing new; report the repetitions already finished")  # fmt: skip
@@ -430,6 +574,14 @@ def main(argv=None) -> int:
             res["h2_star"] = stored(
                 out / f"h2_pendulum_star_{n_2}.json", lambda: h2_pendulum(n_2, theta_star)
             )
+            res["bfgs_pend"] = bfgs_pendulum(out, args.bfgs_reps, theta_star)
+        else:
+            res["bfgs_pend"] = bfgs_pendulum(out, args.bfgs_reps, None)
+        if args.asp_seeds:
+            res["asp_zero"] = asp_seeds(out, "zero", 0.0, args.asp_seeds, args.asp_iterations)
+            if theta_star is not None:
+                res["asp_star"] = asp_seeds(out, "star", theta_star, args.asp_seeds,
+                                            args.asp_iterations)  # fmt: skip
         from reproduce_hessian_docs import write_hessian_md
 
         write_hessian_md(res, ROOT / "docs" / "results" / "hessian.md", CMD)
@@ -447,11 +599,16 @@ def main(argv=None) -> int:
         _load_all()
         free["vac"] = "vac-lstd" in AGENTS and "actor_step" in agent_class("vac-lstd").params
         if free["vac"]:
+            n, T = args.vac_reps, args.vac_trials
             study(out, "vac-lstd_eig-h2", "vac-lstd", {"actor_step": "eig", "hessian": "h2"},
-                  args.auto_reps)  # fmt: skip
+                  n, T)  # fmt: skip
             free["vac_eig"] = tail_stats(out / "vac-lstd_eig-h2")
-            study(out, "vac-lstd", "vac-lstd", {}, args.auto_reps)
-            free["vac_tuned"] = tail_stats(out / "vac-lstd")
+            free["vac_alpha"] = {}
+            for a in args.alphas:
+                name = f"vac-lstd_alpha{a:g}"
+                study(out, name, "vac-lstd", {"alpha_a": a}, n, T)
+                free["vac_alpha"][f"{a:g}"] = tail_stats(out / name)
+            free["vac_tuned"] = free["vac_alpha"].get("0.3")
         from reproduce_hessian_docs import write_free_md
 
         write_free_md(free, ROOT / "docs" / "results" / "parameter-free.md", CMD, args)

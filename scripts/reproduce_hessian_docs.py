@@ -33,6 +33,168 @@ def _within(value, mean, std, n) -> bool:
     return lo <= value <= hi
 
 
+THESIS_5_2 = {  # Table 5-2: (mean, std) of "the largest eigenvalue"; −6.43^3 read as ·10³
+    "vanilla_star": (-6.43e3, 9.89e4),
+    "vanilla_zero": (3.12e3, 4.55e4),
+    "natural_star": (-4.14e3, 2.47e4),
+    "natural_zero": (-8.44e3, 5.13e4),
+}
+_ROWS_5_2 = (
+    ("vanilla_star", "ϑ*", "VAC, J = F w"),
+    ("vanilla_zero", "0", "VAC, J = F w"),
+    ("natural_star", "ϑ*", "NAC, J = w"),
+    ("natural_zero", "0", "NAC, J = w"),
+)
+
+
+def _g2(pair) -> str:
+    return " ± ".join("—" if x is None else f"{x:.2g}" for x in pair)
+
+
+def _g(x: float) -> str:
+    return f"{x:.3g}"
+
+
+def bfgs_rows(res: dict) -> list[str]:
+    """The C5.6 and C5.7 rows of the claims table."""
+    bp = res.get("bfgs_pend") or {}
+    bf = res["bfgs"]
+    quad = (
+        f"on the n = 5 quadratic with gradient noise 0.1 and steps of 5 % of x the mean "
+        f"relative change per update is {bf['0.1']['first10_change']:.2g} over the first "
+        f"10 and {bf['0.1']['last10_change']:.2g} over the last 10 of "
+        f"{bf['0.1']['updates']} updates (noise 0: {bf['0.0']['last10_change']:.2g})"
+    )
+    if not bp:
+        return [
+            "| C5.6 BFGS largest eigenvalues (Table 5-2) | −6.43·10³ ± 9.89·10⁴ … | pending "
+            "(not run) | pending |",
+            f'| C5.7 BFGS "does not converge at all" | qualitative | pending on the pendulum; '
+            f"{quad} | mechanism shown |",
+        ]
+    ok_all, parts, conv = True, [], []
+    for key, th, what in _ROWS_5_2:
+        if key not in bp:
+            continue
+        t = bp[key]["plus"]
+        m, sd = t["lam_absmax"]
+        cv = sd / abs(m) if m else float("inf")
+        sign = 0 < t["absmax_positive"] < 1
+        ok = cv > 3 and sign and t["negative_definite"] < 0.1
+        ok_all &= ok
+        parts.append(f"{what} at ϑ = {th}: {_g(m)} ± {_g(sd)} (std/|mean| {cv:.2g}, "
+                     f"λ_absmax > 0 in {t['absmax_positive']:.0%}, negative definite in "
+                     f"{t['negative_definite']:.0%})")  # fmt: skip
+        conv.append((what, th, t["change_ratio_median"], t["settles"]))
+    n = next(iter(bp.values()))["reps"]
+    verdict = "reproduced" if ok_all else "differs"
+    c57 = all(r is not None and r >= 0.5 for _, _, r, _ in conv)
+    conv_txt = "; ".join(f"{w} at ϑ = {th}: {r:.2g} (settles, ratio < 0.5, in {st:.0%})"
+                         for w, th, r, st in conv if r is not None)  # fmt: skip
+    return [
+        f"| C5.6 BFGS largest eigenvalues (Table 5-2), {n} one-trial runs per row, H₀ = I | "
+        f"−6.43·10³ ± 9.89·10⁴ … (table below) | λ_absmax mean ± std: {'; '.join(parts)} | "
+        f"{verdict} (rule of THESIS-AC: std/|mean| > 3, the sign changes across runs, "
+        "< 10 % negative definite; for every row) |",
+        f'| C5.7 BFGS "does not converge at all" | qualitative | median over runs of the mean '
+        f"relative change ‖H̃_(k+1) − H̃_k‖/‖H̃_k‖ in the second half of a trial's updates over "
+        f"the first half: {conv_txt}; {quad} | "
+        f"{'reproduced' if c57 else 'differs'} (rule: median ratio ≥ 0.5) |",
+    ]
+
+
+def table_5_2_section(res: dict) -> list[str]:
+    bp = res.get("bfgs_pend") or {}
+    if not bp:
+        return []
+    n = next(iter(bp.values()))["reps"]
+    lines = [
+        "## Table 5-2: BFGS along VAC's and NAC's own actor updates",
+        "",
+        "As in 5-2-1: from ϑ₀ (0 or ϑ*) one trial of regular `vac-lstd` (tuned: α_a = 0.3, "
+        "η_F = 0.9, λ = 0.6, η_c = 0.99) or `nac-lstd` (Table 4-4: normalised, α_a = 0.3, "
+        "λ = 0.85, η_c = 0.95), fixed actor step; BFGS (5-19, 5-20) with Δϑ the actor's own "
+        "step and J the gradient it steps on (F w, resp. w), one update per actor update, "
+        f"H₀ = I as printed (and H₀ = −I, THESIS-AC §4.5's variant). {n} one-trial runs per "
+        "row (the thesis: 100), seed 52, repetitions 0 … n−1 (`lrsel/bfgs_along.py`, "
+        "`bfgs_trial` in the script). Mean ± sample std over the runs; the thesis' "
+        '"largest eigenvalue" is ambiguous, so both readings are given.',
+        "",
+        "| ϑ₀ | gradient | thesis mean ± std | λ_absmax (largest magnitude, signed) | 95 % CI "
+        "of the mean | thesis in CI? | λ_max (algebraic) | λ_absmax > 0 | negative definite "
+        "| updates per trial, mean [min, max] | H₀ = −I: λ_absmax; negative definite |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for key, th, what in _ROWS_5_2:
+        if key not in bp:
+            continue
+        b = bp[key]
+        t, tm = b["plus"], b["minus"]
+        m, sd = t["lam_absmax"]
+        lo, hi = _ci(m, sd, t["n"])
+        tmean, tsd = THESIS_5_2[key]
+        inside = "yes" if lo <= tmean <= hi else "no"
+        u = b["updates"]
+        lines.append(
+            f"| {th} | {what} | {_g(tmean)} ± {_g(tsd)} | {_g(m)} ± {_g(sd)} | {_g(lo)} .. "
+            f"{_g(hi)} | {inside} | {_g(t['lam_max'][0])} ± {_g(t['lam_max'][1])} | "
+            f"{t['absmax_positive']:.0%} | {t['negative_definite']:.0%} | {u[0]:.1f} "
+            f"[{u[1]}, {u[2]}] | {_g(tm['lam_absmax'][0])} ± {_g(tm['lam_absmax'][1])}; "
+            f"{tm['negative_definite']:.0%} |"
+        )
+    lines += [
+        "",
+        "Why H₀ = I is (almost) never negative definite here: each BFGS update changes H̃ "
+        "only in the plane of q and H̃Δx, so after K updates at least 100 − 2K of the 100 "
+        "eigenvalues are still exactly 1 (`tests/test_bfgs_along.py`). A trial with fewer "
+        "than 50 actor updates (here "
+        + ", ".join(
+            f"{w.split(',')[0]} at ϑ = {th}: {bp[k]['share_2k_below_n']:.0%}"
+            for k, th, w in _ROWS_5_2
+            if k in bp and "share_2k_below_n" in bp[k]
+        )
+        + ' of the trials) therefore keeps λ_max ≥ 1, so a negative "largest eigenvalue" in '
+        "the thesis' table must be the one of largest magnitude — the λ_absmax column is "
+        "the comparable one. What BFGS learns about the Hessian is confined to the ≤ 2K "
+        "directions the trial's steps and gradient changes span.",
+        "",
+    ]
+    return lines
+
+
+def asp_seed_rows(res: dict) -> list[str]:
+    """C5.9 over seeds at ϑ* and at ϑ = 0 (spread over seeds)."""
+    out = []
+    for key, where in (("asp_star", "ϑ*"), ("asp_zero", "ϑ = 0")):
+        a = res.get(key)
+        if not a:
+            if key == "asp_star":
+                out.append("| C5.9 ASP at ϑ* over seeds | ≈200 iterations; not negative "
+                           "definite | pending (not run) | pending |")  # fmt: skip
+            continue
+        conv = [c for c in a["converged"] if c is not None]
+        conv_txt = (
+            f"in {len(conv)} of {a['seeds']} seeds (at {', '.join(map(str, conv))})"
+            if conv
+            else f"in none of {a['seeds']} seeds within {a['iterations']}"
+        )
+        nd = a["negative_definite"]
+        fast = bool(conv) and len(conv) == a["seeds"] and max(conv) <= 300
+        out.append(
+            f"| C5.9 ASP at {where}, χ = {a['chi']}, {a['iterations']} iterations, "
+            f"{a['seeds']} seeds (mean ± std over seeds) | converges in ≈200 iterations; not "
+            f"negative definite | λ_max {_g(a['lam_max'][0])} ± {_g(a['lam_max'][1])}, λ_min "
+            f"{_g(a['lam_min'][0])} ± {_g(a['lam_min'][1])}, λ_absmax "
+            f"{_g(a['lam_absmax'][0])} ± {_g(a['lam_absmax'][1])}; ‖H̃_k − H̃_(k−20)‖/‖H̃_k‖ at "
+            f"the end {_g2(a['change_at_end'])}, below 5 % "
+            f"{conv_txt}; negative definite in {nd:.0%} of seeds | not negative definite: "
+            f"{'reproduced' if nd == 0 else 'differs'}; converges in ≈200: "
+            f"{'reproduced' if fast else 'differs'} (rule: below 5 % by iteration 300 in "
+            "every seed) |"
+        )
+    return out
+
+
 def asp_row(res: dict) -> str:
     if "asp_pend" not in res:
         return ("| C5.9 ASP on the pendulum at ϑ* | ≈200 iterations; not negative definite | "
@@ -43,10 +205,11 @@ def asp_row(res: dict) -> str:
     nd = e["lam_max"][0] < 0
     verdict = "negative definite: differs" if nd else "not negative definite: reproduced"
     return (
-        f"| C5.9 ASP on the pendulum (ϑ = 0 here; ϑ* pending), χ = {a['chi']}, one-trial "
+        f"| C5.9 ASP on the pendulum at ϑ = 0, seed 0, χ = {a['chi']}, one-trial "
         f"LSTD-Q vanilla gradients at ϑ ± χΓ | converges in ≈200 iterations; not negative "
         f"definite | ‖H̃_k − H̃_(k−20)‖/‖H̃_k‖ < 5 % first at iteration {conv}; at the end "
-        f"{a['change_at_end']:.2g}; λ_max {e['lam_max'][0]:.3g}, λ_min {e['lam_min'][0]:.3g} "
+        f"{a['change_at_end'] or float('nan'):.2g}; λ_max {e['lam_max'][0]:.3g}, λ_min "
+        f"{e['lam_min'][0]:.3g} "
         f"after {a['iterations']} iterations | {verdict} |"
     )
 
@@ -98,7 +261,20 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
             "ϑ* is the policy of one `vac-lstd` repetition (seed 0) after 200 trials with its "
             'tuned parameters (the thesis\' "optimal policy vector learned with regular VAC"; '
             f"its final return {res.get('theta_star_return', float('nan')):.0f}). "
-            "Still **pending**: BFGS along VAC/NAC updates (C5.6, C5.7) and ASP at ϑ*. "
+            + (
+                ""
+                if res.get("bfgs_pend") and res.get("asp_star")
+                else "Still **pending** (not run yet): "
+                + ", ".join(
+                    x
+                    for x, k in (
+                        ("BFGS along VAC/NAC updates (C5.6, C5.7)", "bfgs_pend"),
+                        ("ASP at ϑ*", "asp_star"),
+                    )
+                    if not res.get(k)
+                )
+                + ". "
+            )
             if "hmdp_star" in res
             else "The actor-critic agents are not on main yet. What needs a *learning* VAC "
             "is **pending** and runs once `vac-lstd` is registered: ϑ* (the VAC-learned "
@@ -216,13 +392,7 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
         h2_star_row(res),
         f"| F2/F7 eigenvalue step from H₂, α = 1/|λ_absmax| | ≈ 1/412 = 2.4·10⁻³ | "
         f"{ms(h2['eig_step'])} | (VAC use pending) |",
-        "| C5.6 BFGS largest eigenvalues (Table 5-2) | −6.43·10³ ± 9.89·10⁴ … | pending "
-        "(needs VAC/NAC updates) | pending |",
-        f'| C5.7 BFGS "does not converge at all" | qualitative | pending on the pendulum; '
-        f"on the n = 5 quadratic with gradient noise 0.1 and steps of 5 % of x, the mean "
-        f"relative change per update is {bf['0.1']['first10_change']:.2g} over the first 10 "
-        f"and {bf['0.1']['last10_change']:.2g} over the last 10 of {bf['0.1']['updates']} "
-        f"updates (noise 0: {bf['0.0']['last10_change']:.2g}) | mechanism shown |",
+        *bfgs_rows(res),
     ]
     pl, fb = asp["plain"], asp["feedback"]
     lines += [
@@ -233,6 +403,7 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
         f"{'reproduced' if min(pl['50'][0], pl['100'][0]) < 0.3 else 'not within 0.3 at ≈100'}"
         f" (with Spall's feedback: {fb['100'][0]:.2f} after 100 iterations) |",
         asp_row(res),
+        *asp_seed_rows(res),
         "",
         f"H₂: {n2} trials of {h2['steps']} steps (3 s; the thesis used one 4 s trial — the "
         "task's time limit is 3 s) at ϑ = 0 with rewards + 150 (5-16; the lowest shifted "
@@ -243,6 +414,7 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
         "(1/k) Σ Ṽ ∂²ln π keeps the 1/σ² of (5-15) (σ = 1, so it equals (5-18)). C4.17 and "
         "C5.9 use one-trial LSTD-Q estimates at ϑ = 0 (fresh critic per trial).",
         "",
+        *table_5_2_section(res),
         f"## ASP on the n = 5 quadratic (C5.8), median [IQR] of max|λ − 1| over "
         f"{asp['seeds']} seeds",
         "",
@@ -300,6 +472,104 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
     atomic_write_text(path, "\n".join(lines) + "\n")
 
 
+def _fmt(st: dict | None) -> str:
+    if st is None:
+        return "not run"
+    return f"{st['final']:.0f} ({st['ci'][0]:.0f} .. {st['ci'][1]:.0f})"
+
+
+def _overlap(a: dict, lo: float, hi: float) -> bool:
+    return not (a["ci"][1] < lo or a["ci"][0] > hi)
+
+
+def gap_closed(auto: float, tuned: float, worst: float) -> float:
+    """The share of the worst → tuned difference of final return that the automatic
+    option recovers: 1 = as good as tuned, 0 = as bad as the worst setting."""
+    return (auto - worst) / (tuned - worst)
+
+
+def vac_study(free: dict) -> tuple[list, dict | None, dict | None]:
+    """(sorted [(α_a, stats)] of the finished points, worst, median) of the α_a study."""
+    pts = sorted(((float(a), st) for a, st in (free.get("vac_alpha") or {}).items()
+                  if st is not None), key=lambda p: p[1]["final"])  # fmt: skip
+    if not pts:
+        return [], None, None
+    return pts, pts[0], pts[(len(pts) - 1) // 2] if len(pts) % 2 else None
+
+
+def vac_row(free: dict) -> str:
+    ve, vt = free.get("vac_eig"), free.get("vac_tuned")
+    pts, worst, med = vac_study(free)
+    if not pts:
+        study_txt = "α_a study not run"
+    else:
+        study_txt = f"worst α_a = {worst[0]:g}: {_fmt(worst[1])}; "
+        if med is not None:
+            study_txt += f"median α_a = {med[0]:g}: {_fmt(med[1])}"
+        else:
+            lo, hi = pts[len(pts) // 2 - 1], pts[len(pts) // 2]
+            study_txt += (f"median {(lo[1]['final'] + hi[1]['final']) / 2:.0f} (α_a = "
+                          f"{lo[0]:g}: {lo[1]['final']:.0f}, α_a = {hi[0]:g}: "
+                          f"{hi[1]['final']:.0f})")  # fmt: skip
+        study_txt += f" (of {len(pts)} settings)"
+    if ve is None:
+        return (
+            f"| `vac-lstd --set actor_step=eig hessian=h2` (F2, F7) | not run | | | {study_txt} | |"
+        )
+    match = "not run" if vt is None else ("yes" if _overlap(ve, *vt["ci"]) else "no")
+    if vt is not None and worst is not None and vt["final"] != worst[1]["final"]:
+        match += f"; gap closed {gap_closed(ve['final'], vt['final'], worst[1]['final']):.0%}"
+    tuned = "not run" if vt is None else f"α_a = 0.3: {_fmt(vt)}, {vt['reps']} reps"
+    return (
+        f"| `vac-lstd --set actor_step=eig hessian=h2` (F2, F7) | {ve['reps']} × "
+        f"{ve['trials']} | {_fmt(ve)} | {tuned} | {study_txt} | {match} |"
+    )
+
+
+def vac_study_section(free: dict) -> list[str]:
+    pts, worst, med = vac_study(free)
+    ve = free.get("vac_eig")
+    if not pts:
+        return []
+    lines = [
+        "",
+        "## The VAC α_a study beside the eigenvalue step",
+        "",
+        "`vac-lstd` with its tuned parameters (η_F = 0.9, λ = 0.6, η_c = 0.99, A₀ = 10⁻³I, "
+        "ε_angle = 1°) and α_a varied; the thesis prints no α_a sweep (Figures 4-5/4-6 vary "
+        "η_F with α_a retuned per η_F to 0.1, 0.2 or 0.3, Table 4-3), so the study is "
+        "Table 4-3's α_a values widened by one point each way (THESIS-AC §3.8 item 8). "
+        "`actor_step=eig hessian=h2` steps g/|λ_absmax(H₂)| with H₂ from the critic's V "
+        "shifted by −V_min (`lrsel/agents/second_order.py`), no α_a.",
+        "",
+        "| setting | reps × trials | final return (95 % CI) | 90 % after | success |",
+        "|---|---|---|---|---|",
+    ]
+    rows = sorted(pts, key=lambda p: p[0])
+    for a, st in rows:
+        tag = " (tuned)" if a == 0.3 else ""
+        tag += " (worst)" if worst is not None and a == worst[0] else ""
+        tag += " (median)" if med is not None and a == med[0] else ""
+        lines.append(
+            f"| α_a = {a:g}{tag} | {st['reps']} × {st['trials']} | {_fmt(st)} | "
+            f"{_t90(st)} | {_succ(st)} |"
+        )
+    if ve is not None:
+        lines.append(
+            f"| actor_step=eig hessian=h2 | {ve['reps']} × {ve['trials']} | {_fmt(ve)} | "
+            f"{_t90(ve)} | {_succ(ve)} |"
+        )
+    return lines
+
+
+def _t90(st: dict) -> str:
+    return "—" if st.get("t90") is None else f"{st['t90']:.0f} s"
+
+
+def _succ(st: dict) -> str:
+    return "—" if st.get("success") is None else f"{st['success']:.0%}"
+
+
 def write_free_md(free: dict, path: Path, cmd: str, args) -> None:
     qa, ma = free.get("q_auto"), free.get("model_auto")
     t = VGBP_MD["0.5"]
@@ -311,14 +581,21 @@ def write_free_md(free: dict, path: Path, cmd: str, args) -> None:
         "`pendulum-swingup`, nominal, 200 trials per repetition; final return = mean of the "
         "last 10 % of trials per repetition, with the 95 % t-CI over repetitions. The tuned "
         "and the A₀-study numbers are our own measurements in `docs/results/vgbp.md` "
-        "(`scripts/reproduce_vgbp.py`, seed 0, same protocol). An option *matches* the tuned "
-        "setting when the CIs overlap.",
+        "(`scripts/reproduce_vgbp.py`, seed 0, same protocol); the A₀ study of Figure 7-2 is "
+        "vgbp.md's q-study (q ∈ {10⁻³, 10⁻², 0.1, 0.5, 1, 10}, 10 × 200 each, 20 × 200 at "
+        "q = 0.5). The sensitivity sweep in `runs/sensitivity/vgbp-lstd` (5 × 60 trials, "
+        "normalised score) is a shorter protocol and not used here. The VAC rows (tuned α_a "
+        "= 0.3 and the α_a study) are run by this script under `runs/reproduce_hessian/`. "
+        "An option *matches* the tuned setting when the CIs overlap; *gap closed* is "
+        "(auto − worst)/(tuned − worst) of the final returns: how much of the loss of the "
+        "worst setting of the study the option removes without tuning.",
         "",
         "These options are our extensions of the thesis' chapter 9 recommendations; the "
         "thesis did not build them.",
         "",
         "| option (recommendation) | reps × trials | final return (95 % CI) | tuned | worst / "
-        "median of the thesis' parameter study | matched the tuned setting? |",
+        "median of the thesis' parameter study | matched the tuned setting? share of the "
+        "worst → tuned gap closed |",
         "|---|---|---|---|---|---|",
     ]
 
@@ -329,12 +606,15 @@ def write_free_md(free: dict, path: Path, cmd: str, args) -> None:
         overlap = not (hi < t[1] or lo > t[2])
         worst = VGBP_MD["0.001"]
         med = sorted(VGBP_MD.items(), key=lambda kv: kv[1][0])
+        m2, m3 = med[2][1], med[3][1]
+        gap = gap_closed(s["final"], t[0], worst[0])
         return (
             f"| {name} ({rec}) | {s['reps']} × 200 | {s['final']:.0f} ({lo:.0f} .. {hi:.0f}) | "
-            f"q = 0.5: {t[0]} ({t[1]} .. {t[2]}), {t[3]} reps | q = 10⁻³: {worst[0]} "
-            f"({worst[1]} .. {worst[2]}); median of the six settings "
-            f"{(finals[2] + finals[3]) / 2:.0f} (q = {med[2][0]}: {med[2][1][0]}, q = "
-            f"{med[3][0]}: {med[3][1][0]}) | {'yes' if overlap else 'no'} |"
+            f"q = 0.5: {t[0]} ({t[1]} .. {t[2]}), {t[3]} reps | worst q = 10⁻³: {worst[0]} "
+            f"({worst[1]} .. {worst[2]}), {worst[3]} reps; median of the six settings "
+            f"{(finals[2] + finals[3]) / 2:.0f}, between q = {med[2][0]}: {m2[0]} ({m2[1]} .. "
+            f"{m2[2]}) and q = {med[3][0]}: {m3[0]} ({m3[1]} .. {m3[2]}), {m2[3]} reps each | "
+            f"{'yes' if overlap else 'no'}; gap closed {gap:.0%} |"
         )
 
     lines.append(row("`vgbp-lstd --set q=auto`", qa, "F3, 9-2 (3)"))
@@ -350,13 +630,7 @@ def write_free_md(free: dict, path: Path, cmd: str, args) -> None:
             f"{'yes' if overlap else 'no'} |"
         )
     if free.get("vac"):
-        ve, vt = free["vac_eig"], free["vac_tuned"]
-        lines.append(
-            f"| `vac-lstd --set actor_step=eig hessian=h2` (F2, F7) | {ve['reps']} × 200 | "
-            f"{ve['final']:.0f} ({ve['ci'][0]:.0f} .. {ve['ci'][1]:.0f}) | α_a = 0.3: "
-            f"{vt['final']:.0f} ({vt['ci'][0]:.0f} .. {vt['ci'][1]:.0f}) | α_a study pending | "
-            f"{'yes' if not (ve['ci'][1] < vt['ci'][0] or ve['ci'][0] > vt['ci'][1]) else 'no'} |"
-        )
+        lines.append(vac_row(free))
     else:
         lines.append(
             "| `vac-lstd --set actor_step=eig hessian=h2` (F2, F7) | pending: `vac-lstd` is not "
@@ -373,9 +647,12 @@ def write_free_md(free: dict, path: Path, cmd: str, args) -> None:
         "| q = 0.5, K = 30, W = [1, 0.1, 1] (tuned, vgbp.md) | 45 s | 23 % |",
         "| q = 10⁻³ (vgbp.md) | 6 s (nothing learned) | 0 % |",
     ]
-    for name, st in (("q=auto", qa), ("model_k=auto model_scaling=auto", ma)):
+    for name, st in (("q=auto", qa), ("model_k=auto model_scaling=auto", ma),
+                     ("vac-lstd α_a = 0.3 (tuned)", free.get("vac_tuned")),
+                     ("vac-lstd actor_step=eig hessian=h2", free.get("vac_eig"))):  # fmt: skip
         if st is not None and st.get("t90") is not None:
             lines.append(f"| {name} | {st['t90']:.0f} s | {st['success']:.0%} |")
+    lines += vac_study_section(free)
     lines += ["", "## q=auto: what it did", ""]
     hist = free.get("q_auto_history") or []
     if qa is not None:
@@ -402,7 +679,9 @@ def write_free_md(free: dict, path: Path, cmd: str, args) -> None:
     lines += [
         "",
         f"Repetitions used: q=auto {args.auto_reps} × 200 trials, model auto "
-        f"{args.model_reps} × 200 trials (seed 0, repetitions 0 … n−1), a budget chosen for "
+        f"{args.model_reps} × 200 trials, VAC (each α_a and actor_step=eig) "
+        f"{args.vac_reps} × {args.vac_trials} trials (seed 0, repetitions 0 … n−1; the "
+        "counts actually finished are in each row), a budget chosen for "
         "the shared 2-core machine: fewer repetitions than the tuned baseline's 20, so the "
         "CIs are wider and a 'yes' means only that the difference is not resolved at this "
         "count.",
