@@ -428,29 +428,32 @@ def bfgs_trial(agent: str, theta0: np.ndarray, rep: int) -> dict:
 
 
 def bfgs_summary(reps: list[dict]) -> dict:
-    """Table 5-2's statistics over the repetitions, per H₀, and C5.7's convergence test:
-    the mean relative change ‖H̃_{k+1} − H̃_k‖/‖H̃_k‖ over the second half of each trial's
-    updates against the first half."""
+    """Table 5-2's statistics over the repetitions, per H₀, and C5.7's convergence test on
+    the relative changes c_k = ‖H̃_{k+1} − H̃_k‖/‖H̃_k‖ of each trial, without the first
+    update (the one that replaces H₀, whose influence one trial is meant to remove, 5-2-1):
+    the mean c over the second half of the updates over that of the first half (THESIS-AC
+    C5.7: "does not decay" if ≥ 0.5), and the mean c over the last quarter (settled if
+    < 5 %, the criterion used for ASP)."""
     from lrsel.bfgs_along import table_5_2
 
-    out = {"reps": len(reps), "updates": [float(np.mean([r["updates"] for r in reps])),
-                                          int(min(r["updates"] for r in reps)),
-                                          int(max(r["updates"] for r in reps))]}  # fmt: skip
     n = len(reps[0]["plus"]["eigs"])
-    out["share_2k_below_n"] = float(np.mean([2 * r["updates"] < n for r in reps]))
+    ups = [r["updates"] for r in reps]
+    out = {"reps": len(reps), "updates": [float(np.mean(ups)), int(min(ups)), int(max(ups))],
+           "share_2k_below_n": float(np.mean([2 * k < n for k in ups]))}  # fmt: skip
     for key in ("plus", "minus"):
         t = table_5_2([r[key]["eigs"] for r in reps])
-        ratios = []
+        ratios, last = [], []
         for r in reps:
-            ch = np.asarray(r[key]["changes"], float)
+            ch = np.asarray(r[key]["changes"], float)[1:]
             if ch.size >= 4:
                 h = ch.size // 2
                 ratios.append(float(ch[h:].mean() / ch[:h].mean()))
+                last.append(float(ch[-max(1, ch.size // 4) :].mean()))
         t["change_ratio_median"] = float(np.median(ratios)) if ratios else None
         t["settles"] = float(np.mean(np.array(ratios) < 0.5)) if ratios else None
-        t["first_half_change_median"] = float(np.median([
-            np.mean(r[key]["changes"][: len(r[key]["changes"]) // 2]) for r in reps
-            if len(r[key]["changes"]) >= 4]))  # fmt: skip
+        t["last_quarter_change_median"] = float(np.median(last)) if last else None
+        t["last_quarter_below_5pct"] = float(np.mean(np.array(last) < 0.05)) if last else None
+        t["norm_median"] = float(np.median([np.linalg.norm(r[key]["eigs"]) for r in reps]))
         out[key] = t
     return out
 

@@ -85,20 +85,34 @@ def bfgs_rows(res: dict) -> list[str]:
         parts.append(f"{what} at ϑ = {th}: {_g(m)} ± {_g(sd)} (std/|mean| {cv:.2g}, "
                      f"λ_absmax > 0 in {t['absmax_positive']:.0%}, negative definite in "
                      f"{t['negative_definite']:.0%})")  # fmt: skip
-        conv.append((what, th, t["change_ratio_median"], t["settles"]))
+        conv.append(
+            (
+                what,
+                th,
+                t["change_ratio_median"],
+                t.get("last_quarter_change_median"),
+                t.get("last_quarter_below_5pct"),
+                t.get("norm_median"),
+            )
+        )
     n = next(iter(bp.values()))["reps"]
     verdict = "reproduced" if ok_all else "differs"
-    c57 = all(r is not None and r >= 0.5 for _, _, r, _ in conv)
-    conv_txt = "; ".join(f"{w} at ϑ = {th}: {r:.2g} (settles, ratio < 0.5, in {st:.0%})"
-                         for w, th, r, st in conv if r is not None)  # fmt: skip
+    c57 = all(c[2] is not None and c[2] >= 0.5 for c in conv)
+    conv_txt = "; ".join(
+        f"{w} at ϑ = {th}: ratio {r:.2g}, last-quarter change {lq:.2g} (< 5 % in {sh:.0%} of "
+        f"the runs), final ‖H̃‖_F {nm:.3g}"
+        for w, th, r, lq, sh, nm in conv
+        if r is not None and lq is not None
+    )
     return [
         f"| C5.6 BFGS largest eigenvalues (Table 5-2), {n} one-trial runs per row, H₀ = I | "
         f"−6.43·10³ ± 9.89·10⁴ … (table below) | λ_absmax mean ± std: {'; '.join(parts)} | "
         f"{verdict} (rule of THESIS-AC: std/|mean| > 3, the sign changes across runs, "
         "< 10 % negative definite; for every row) |",
-        f'| C5.7 BFGS "does not converge at all" | qualitative | median over runs of the mean '
-        f"relative change ‖H̃_(k+1) − H̃_k‖/‖H̃_k‖ in the second half of a trial's updates over "
-        f"the first half: {conv_txt}; {quad} | "
+        f'| C5.7 BFGS "does not converge at all" | qualitative | c_k = ‖H̃_(k+1) − H̃_k‖/‖H̃_k‖ '
+        "along each trial without the first update (which replaces H₀ = I, ‖I‖_F = 10); "
+        "medians over the runs of: the mean c in the second half of the updates over the "
+        f"first half (ratio), and the mean c over the last quarter: {conv_txt}; {quad} | "
         f"{'reproduced' if c57 else 'differs'} (rule: median ratio ≥ 0.5) |",
     ]
 
@@ -121,9 +135,10 @@ def table_5_2_section(res: dict) -> list[str]:
         '"largest eigenvalue" is ambiguous, so both readings are given.',
         "",
         "| ϑ₀ | gradient | thesis mean ± std | λ_absmax (largest magnitude, signed) | 95 % CI "
-        "of the mean | thesis in CI? | λ_max (algebraic) | λ_absmax > 0 | negative definite "
-        "| updates per trial, mean [min, max] | H₀ = −I: λ_absmax; negative definite |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "of the mean | thesis in CI? | thesis std / ours | λ_max (algebraic) | λ_absmax > 0 | "
+        "negative definite | updates per trial, mean [min, max] | H₀ = −I: λ_absmax; "
+        "negative definite |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for key, th, what in _ROWS_5_2:
         if key not in bp:
@@ -137,7 +152,8 @@ def table_5_2_section(res: dict) -> list[str]:
         u = b["updates"]
         lines.append(
             f"| {th} | {what} | {_g(tmean)} ± {_g(tsd)} | {_g(m)} ± {_g(sd)} | {_g(lo)} .. "
-            f"{_g(hi)} | {inside} | {_g(t['lam_max'][0])} ± {_g(t['lam_max'][1])} | "
+            f"{_g(hi)} | {inside} | {tsd / sd:.2g} | {_g(t['lam_max'][0])} ± "
+            f"{_g(t['lam_max'][1])} | "
             f"{t['absmax_positive']:.0%} | {t['negative_definite']:.0%} | {u[0]:.1f} "
             f"[{u[1]}, {u[2]}] | {_g(tm['lam_absmax'][0])} ± {_g(tm['lam_absmax'][1])}; "
             f"{tm['negative_definite']:.0%} |"
@@ -156,7 +172,19 @@ def table_5_2_section(res: dict) -> list[str]:
         + ' of the trials) therefore keeps λ_max ≥ 1, so a negative "largest eigenvalue" in '
         "the thesis' table must be the one of largest magnitude — the λ_absmax column is "
         "the comparable one. What BFGS learns about the Hessian is confined to the ≤ 2K "
-        "directions the trial's steps and gradient changes span.",
+        "directions the trial's steps and gradient changes span. With H₀ = −I the untouched "
+        "eigenvalues are −1 instead, so that variant is negative definite whenever the "
+        "learned directions are — it changes the definiteness, not the spread.",
+        "",
+        "How it compares: the thesis' qualitative findings hold in every row — the spread is "
+        "many times the mean, the sign of the largest eigenvalue changes from run to run, "
+        "no estimate from H₀ = I is negative definite, and the estimate keeps changing "
+        "(C5.7). The sizes differ: the eigenvalues scale like ‖q‖/‖Δϑ‖, the change of "
+        "the gradient over the length of the step. NAC steps a fixed length α_a = 0.3 "
+        "(normalised) whatever ‖w‖, so large and noisy w give large eigenvalues; VAC steps "
+        "α_a F w, so its ratio is the relative change of F w itself. The thesis' VAC rows "
+        "are as large as its NAC rows; ours are not (see the std ratio column) — the text "
+        "does not say enough (e.g. the scale of its F) to tell why.",
         "",
     ]
     return lines
