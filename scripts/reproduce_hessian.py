@@ -299,7 +299,9 @@ def asp_seeds(out: Path, label: str, theta, seeds: int, iterations: int, chi: fl
             "lam_max": spread(lmax), "lam_min": spread(lmin), "lam_absmax": spread(labs),
             "negative_definite": float(np.mean([m < 0 for m in lmax])),
             "change_at_end": spread([r["change_at_end"] for r in runs]),
-            "converged": [r["first_change_below_5pct"] for r in runs]}  # fmt: skip
+            "converged": [r["first_change_below_5pct"] for r in runs],
+            "change_at": {k: spread([r.get("change_at", {}).get(k) for r in runs])
+                          for k in ("50", "100", "200")}}  # fmt: skip
 
 
 def _register_fixed() -> None:
@@ -526,6 +528,12 @@ def main(argv=None) -> int:
         help="ASP on the pendulum: seeds at ϑ* and at ϑ = 0 (0: skip)",
     )
     ap.add_argument(
+        "--asp-chi-seeds",
+        type=int,
+        default=1,
+        help="ASP at ϑ* with χ = 0.03 and 0.3: seeds each (0: skip)",
+    )
+    ap.add_argument(
         "--bfgs-reps",
         type=int,
         default=100,
@@ -580,11 +588,18 @@ def main(argv=None) -> int:
             res["bfgs_pend"] = bfgs_pendulum(out, args.bfgs_reps, theta_star)
         else:
             res["bfgs_pend"] = bfgs_pendulum(out, args.bfgs_reps, None)
-        if args.asp_seeds:
-            res["asp_zero"] = asp_seeds(out, "zero", 0.0, args.asp_seeds, args.asp_iterations)
+        if args.asp_seeds:  # ϑ* first: the thesis' case
             if theta_star is not None:
-                res["asp_star"] = asp_seeds(out, "star", theta_star, args.asp_seeds,
-                                            args.asp_iterations)  # fmt: skip
+                res["asp_star"] = asp_seeds(
+                    out, "star", theta_star, args.asp_seeds, args.asp_iterations
+                )
+            res["asp_zero"] = asp_seeds(out, "zero", 0.0, args.asp_seeds, args.asp_iterations)
+        if args.asp_chi_seeds and theta_star is not None:  # C5.9: "χ = 0.1 the best"
+            res["asp_chi"] = {
+                f"{c:g}": asp_seeds(out, "star", theta_star, args.asp_chi_seeds,
+                                    args.asp_iterations, c)
+                for c in (0.03, 0.3)
+            }  # fmt: skip
         from reproduce_hessian_docs import write_hessian_md
 
         write_hessian_md(res, ROOT / "docs" / "results" / "hessian.md", CMD)

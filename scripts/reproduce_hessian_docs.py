@@ -190,8 +190,30 @@ def table_5_2_section(res: dict) -> list[str]:
     return lines
 
 
+def asp_chi_row(res: dict) -> list[str]:
+    """C5.9's "χ = 0.1 is the best trade-off" at ϑ*: the change at the end and the
+    eigenvalues for χ = 0.03, 0.1, 0.3."""
+    chis = dict(res.get("asp_chi") or {})
+    if res.get("asp_star"):
+        chis["0.1"] = res["asp_star"]
+    chis = {k: v for k, v in chis.items() if v}
+    if len(chis) < 2:
+        return []
+    parts = [
+        f"χ = {k} ({v['seeds']} seed{'s' if v['seeds'] > 1 else ''}): change at the end "
+        f"{_g2(v['change_at_end'])}, λ_max {_g(v['lam_max'][0])}, λ_min {_g(v['lam_min'][0])}"
+        for k, v in sorted(chis.items(), key=lambda kv: float(kv[0]))
+    ]
+    return [
+        f"| C5.9 χ = 0.1 the best trade-off (smaller: slower, larger: poorer), ASP at ϑ*, "
+        f"{next(iter(chis.values()))['iterations']} iterations | qualitative | "
+        f"{'; '.join(parts)} | not judged: ASP's quality needs the true Hessian, which the "
+        "pendulum lacks; the change shows the speed only |"
+    ]
+
+
 def asp_seed_rows(res: dict) -> list[str]:
-    """C5.9 over seeds at ϑ* and at ϑ = 0 (spread over seeds)."""
+    """C5.9 over seeds at ϑ* and at ϑ = 0 (spread over seeds), and the χ row."""
     out = []
     for key, where in (("asp_star", "ϑ*"), ("asp_zero", "ϑ = 0")):
         a = res.get(key)
@@ -208,19 +230,25 @@ def asp_seed_rows(res: dict) -> list[str]:
         )
         nd = a["negative_definite"]
         fast = bool(conv) and len(conv) == a["seeds"] and max(conv) <= 300
+        end = a["change_at_end"][0]
+        k5 = "" if end is None else f" (≈ {a['iterations'] * end / 0.05:.0f} at a 1/k decay)"
+        ch = a.get("change_at") or {}
+        ch_txt = "".join(
+            f"at k = {k}: {_g2(v)}, " for k, v in ch.items() if v[0] is not None and k != "200"
+        )
         out.append(
             f"| C5.9 ASP at {where}, χ = {a['chi']}, {a['iterations']} iterations, "
             f"{a['seeds']} seeds (mean ± std over seeds) | converges in ≈200 iterations; not "
             f"negative definite | λ_max {_g(a['lam_max'][0])} ± {_g(a['lam_max'][1])}, λ_min "
             f"{_g(a['lam_min'][0])} ± {_g(a['lam_min'][1])}, λ_absmax "
-            f"{_g(a['lam_absmax'][0])} ± {_g(a['lam_absmax'][1])}; ‖H̃_k − H̃_(k−20)‖/‖H̃_k‖ at "
-            f"the end {_g2(a['change_at_end'])}, below 5 % "
-            f"{conv_txt}; negative definite in {nd:.0%} of seeds | not negative definite: "
+            f"{_g(a['lam_absmax'][0])} ± {_g(a['lam_absmax'][1])}; ‖H̃_k − H̃_(k−20)‖/‖H̃_k‖ "
+            f"{ch_txt}at the end {_g2(a['change_at_end'])}, below 5 % "
+            f"{conv_txt}{k5}; negative definite in {nd:.0%} of seeds | not negative definite: "
             f"{'reproduced' if nd == 0 else 'differs'}; converges in ≈200: "
             f"{'reproduced' if fast else 'differs'} (rule: below 5 % by iteration 300 in "
             "every seed) |"
         )
-    return out
+    return out + asp_chi_row(res)
 
 
 def asp_row(res: dict) -> str:
@@ -440,7 +468,10 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
         "the same trial (5-17). The Monte-Carlo row uses instead the return of the shifted "
         "rewards from s_k rescaled to an infinite horizon, G_k/(1 − γ^{T−k}). H₂ = "
         "(1/k) Σ Ṽ ∂²ln π keeps the 1/σ² of (5-15) (σ = 1, so it equals (5-18)). C4.17 and "
-        "C5.9 use one-trial LSTD-Q estimates at ϑ = 0 (fresh critic per trial).",
+        "C5.9 use one-trial LSTD-Q estimates (fresh critic per trial) at ϑ = 0, C5.9 also at "
+        "ϑ*. ASP averages its per-iteration estimates with equal weights (5-21), so the "
+        "20-iteration change falls like 20/k times the noise of one estimate relative to "
+        "the mean (the rows give the k at which 5 % is reached if it keeps falling so).",
         "",
         *table_5_2_section(res),
         f"## ASP on the n = 5 quadratic (C5.8), median [IQR] of max|λ − 1| over "
