@@ -5,19 +5,23 @@ Writes docs/results/hessian.md (claims C5.1-C5.9 and F6) and docs/results/parame
 exists). Every measurement is continuable: a finished one is stored as JSON (or as a run
 folder with summary.json) under --out and not run again.
 
-    python scripts/reproduce_hessian.py [--out runs/reproduce_hessian] [--auto-reps 5]
-        [--model-reps 3] [--hmdp-trials 500] [--h2-trials 50] [--only hessian|free]
+    python scripts/reproduce_hessian.py [--out runs/reproduce_hessian] [--auto-reps 4]
+        [--model-reps 2] [--hmdp-trials 500] [--h2-trials 50] [--bfgs-reps 100]
+        [--asp-seeds 3] [--asp-chi-seeds 1] [--vac-reps 5] [--vac-trials 200]
+        [--alphas 0.05,0.1,0.2,0.3,0.5] [--only hessian|free] [--report-only]
 
-What runs without the actor-critic agents (main at the time of writing):
+The defaults are the counts behind the committed documents.
+
+Measured:
   * ASP on the n = 5 quadratic (C5.8), plain and with Spall's feedback, 50 seeds;
   * the scalar LQ problem of F6 (HMDP, Gauss-Newton, H2 against closed forms; BFGS);
-  * HMDP on the pendulum at ϑ = 0 (C5.1-C5.3), a fixed Gaussian policy, 10x10 RBFs;
-  * H2 on the pendulum at ϑ = 0 (C5.5) with Monte-Carlo values in place of VAC's critic;
-  * vgbp-lstd with q=auto and with model_k=auto model_scaling=auto, 200 trials.
-What needs ``vac-lstd`` (registered by the actor-critic branch): ϑ* (a VAC-learned policy),
-BFGS along VAC/NAC updates (C5.6, C5.7), ASP with LSTD-Q gradients (C5.9), and
-``vac-lstd --set actor_step=eig hessian=h2``. The script runs those once ``vac-lstd`` is
-registered and reports them as pending otherwise.
+  * at a fixed Gaussian policy (10x10 RBFs) at ϑ = 0 and at ϑ* (a VAC-learned policy):
+    HMDP (C5.1-C5.3), H2 (C5.5), one-trial LSTD-Q gradient spreads (C4.17), ASP with
+    LSTD-Q gradients over seeds and χ (C5.9);
+  * Table 5-2 (C5.6, C5.7): BFGS along one-trial vac-lstd and nac-lstd runs from 0 and ϑ*;
+  * vgbp-lstd with q=auto and with model_k=auto model_scaling=auto, 200 trials;
+  * vac-lstd over the α_a study and with actor_step=eig hessian=h2.
+Parts needing ``vac-lstd`` are reported as pending when it is not registered.
 """
 
 from __future__ import annotations
@@ -515,8 +519,8 @@ def tail_stats(run_dir: Path) -> dict | None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "reproduce_hessian")
-    ap.add_argument("--auto-reps", type=int, default=5)
-    ap.add_argument("--model-reps", type=int, default=3)
+    ap.add_argument("--auto-reps", type=int, default=4)
+    ap.add_argument("--model-reps", type=int, default=2)
     ap.add_argument("--hmdp-trials", type=int, default=500)
     ap.add_argument("--h2-trials", type=int, default=50)
     ap.add_argument("--grad-trials", type=int, default=100)

@@ -192,23 +192,33 @@ def table_5_2_section(res: dict) -> list[str]:
 
 def asp_chi_row(res: dict) -> list[str]:
     """C5.9's "χ = 0.1 is the best trade-off" at ϑ*: the change at the end and the
-    eigenvalues for χ = 0.03, 0.1, 0.3."""
+    eigenvalues for χ = 0.03, 0.1, 0.3, and λ_max·χ (constant if δG is noise: a curvature
+    estimate would not depend on χ, noise divided by 2χ falls like 1/χ)."""
     chis = dict(res.get("asp_chi") or {})
     if res.get("asp_star"):
         chis["0.1"] = res["asp_star"]
-    chis = {k: v for k, v in chis.items() if v}
+    chis = sorted(((float(k), v) for k, v in chis.items() if v), key=lambda kv: kv[0])
     if len(chis) < 2:
         return []
     parts = [
-        f"χ = {k} ({v['seeds']} seed{'s' if v['seeds'] > 1 else ''}): change at the end "
-        f"{_g2(v['change_at_end'])}, λ_max {_g(v['lam_max'][0])}, λ_min {_g(v['lam_min'][0])}"
-        for k, v in sorted(chis.items(), key=lambda kv: float(kv[0]))
+        f"χ = {c:g} ({v['seeds']} seed{'s' if v['seeds'] > 1 else ''}): change at the end "
+        f"{v['change_at_end'][0]:.2g}, λ_max {_g(v['lam_max'][0])}, λ_min "
+        f"{_g(v['lam_min'][0])}, λ_max·χ {v['lam_max'][0] * c:.2g}"
+        for c, v in chis
     ]
+    prod = [v["lam_max"][0] * c for c, v in chis]
+    noise = max(prod) / min(prod) < 1.5 and chis[0][1]["lam_max"][0] > chis[-1][1]["lam_max"][0]
+    verdict = (
+        "not testable as stated: the eigenvalues fall like 1/χ (λ_max·χ within a factor 1.5 "
+        "over a tenfold χ), so the estimate is the gradient noise over 2χ at every χ, not the "
+        "curvature"
+        if noise
+        else "not judged (no true Hessian on the pendulum)"
+    )
     return [
         f"| C5.9 χ = 0.1 the best trade-off (smaller: slower, larger: poorer), ASP at ϑ*, "
-        f"{next(iter(chis.values()))['iterations']} iterations | qualitative | "
-        f"{'; '.join(parts)} | not judged: ASP's quality needs the true Hessian, which the "
-        "pendulum lacks; the change shows the speed only |"
+        f"{chis[0][1]['iterations']} iterations | qualitative | {'; '.join(parts)} | "
+        f"{verdict} |"
     ]
 
 
@@ -343,7 +353,8 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
         "gradients of VAC's critic (LSTD-Q(λ) over [φ_c; ψ], λ = 0.6, A₀ = 10⁻³I, F = Φ/N: "
         "the thesis' `NonUpdateVAC`, built in the script from `lrsel.critics.LstdQCritic`); "
         "ASP on those gradients; ASP on the n = 5 quadratic; and the scalar "
-        "linear-quadratic problem of F6.",
+        "linear-quadratic problem of F6. Along regular (learning) `vac-lstd` and `nac-lstd` "
+        "runs: BFGS, Table 5-2.",
         "",
         "## Table 5-1 (HMDP) and the H₂ experiment, ϑ = 0",
         "",
@@ -447,7 +458,7 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
         f"{'; badly conditioned (cond > 10⁶)' if h2['cond_median'] > 1e6 else ''} |",
         h2_star_row(res),
         f"| F2/F7 eigenvalue step from H₂, α = 1/|λ_absmax| | ≈ 1/412 = 2.4·10⁻³ | "
-        f"{ms(h2['eig_step'])} | (VAC use pending) |",
+        f"{ms(h2['eig_step'])} | VAC with this step: `docs/results/parameter-free.md` |",
         *bfgs_rows(res),
     ]
     pl, fb = asp["plain"], asp["feedback"]
