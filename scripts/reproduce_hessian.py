@@ -506,8 +506,11 @@ def tail_stats(run_dir: Path) -> dict | None:
     tail = max(1, int(round(0.1 * ret.shape[1])))
     per = ret[:, -tail:].mean(1)
     mean, lo, hi = mean_ci(per[:, None])
+    whole = ret.mean(1)  # the mean return over all trials: the area under the curve
+    am, alo, ahi = mean_ci(whole[:, None])
     out = {"final": float(mean[0]), "ci": [float(lo[0]), float(hi[0])],
            "reps": int(ret.shape[0]), "trials": int(ret.shape[1]),
+           "auc": float(am[0]), "auc_ci": [float(alo[0]), float(ahi[0])],
            "per_rep": per.tolist()}  # fmt: skip
     if (run_dir / "summary.json").is_file():
         summary = json.loads((run_dir / "summary.json").read_text())

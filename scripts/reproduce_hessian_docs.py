@@ -542,58 +542,76 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
     atomic_write_text(path, "\n".join(lines) + "\n")
 
 
-def _fmt(st: dict | None) -> str:
+def _fmt(st: dict | None, key: str = "final") -> str:
     if st is None:
         return "not run"
-    return f"{st['final']:.0f} ({st['ci'][0]:.0f} .. {st['ci'][1]:.0f})"
+    ci = st["ci"] if key == "final" else st["auc_ci"]
+    return f"{st[key]:.0f} ({ci[0]:.0f} .. {ci[1]:.0f})"
 
 
-def _overlap(a: dict, lo: float, hi: float) -> bool:
-    return not (a["ci"][1] < lo or a["ci"][0] > hi)
+def _overlap(a: dict, lo: float, hi: float, key: str = "final") -> bool:
+    ci = a["ci"] if key == "final" else a["auc_ci"]
+    return not (ci[1] < lo or ci[0] > hi)
 
 
 def gap_closed(auto: float, tuned: float, worst: float) -> float:
-    """The share of the worst → tuned difference of final return that the automatic
-    option recovers: 1 = as good as tuned, 0 = as bad as the worst setting."""
+    """The share of the worst → tuned difference that the automatic option recovers:
+    1 = as good as tuned, 0 = as bad as the worst setting."""
     return (auto - worst) / (tuned - worst)
 
 
-def vac_study(free: dict) -> tuple[list, dict | None, dict | None]:
-    """(sorted [(α_a, stats)] of the finished points, worst, median) of the α_a study."""
+def vac_study(free: dict, key: str = "final") -> tuple[list, tuple | None, tuple | None]:
+    """(sorted [(α_a, stats)] of the finished points by ``key``, worst, median — None for
+    an even count) of the α_a study."""
     pts = sorted(((float(a), st) for a, st in (free.get("vac_alpha") or {}).items()
-                  if st is not None), key=lambda p: p[1]["final"])  # fmt: skip
+                  if st is not None and key in st), key=lambda p: p[1][key])  # fmt: skip
     if not pts:
         return [], None, None
     return pts, pts[0], pts[(len(pts) - 1) // 2] if len(pts) % 2 else None
 
 
-def vac_row(free: dict) -> str:
-    ve, vt = free.get("vac_eig"), free.get("vac_tuned")
-    pts, worst, med = vac_study(free)
+def _study_txt(free: dict, key: str) -> str:
+    pts, worst, med = vac_study(free, key)
     if not pts:
-        study_txt = "α_a study not run"
+        return "α_a study not run"
+    txt = f"worst α_a = {worst[0]:g}: {_fmt(worst[1], key)}; "
+    if med is not None:
+        txt += f"median α_a = {med[0]:g}: {_fmt(med[1], key)}"
     else:
-        study_txt = f"worst α_a = {worst[0]:g}: {_fmt(worst[1])}; "
-        if med is not None:
-            study_txt += f"median α_a = {med[0]:g}: {_fmt(med[1])}"
-        else:
-            lo, hi = pts[len(pts) // 2 - 1], pts[len(pts) // 2]
-            study_txt += (f"median {(lo[1]['final'] + hi[1]['final']) / 2:.0f} (α_a = "
-                          f"{lo[0]:g}: {lo[1]['final']:.0f}, α_a = {hi[0]:g}: "
-                          f"{hi[1]['final']:.0f})")  # fmt: skip
-        study_txt += f" (of {len(pts)} settings)"
+        lo, hi = pts[len(pts) // 2 - 1], pts[len(pts) // 2]
+        txt += (f"median {(lo[1][key] + hi[1][key]) / 2:.0f} (α_a = {lo[0]:g}: "
+                f"{lo[1][key]:.0f}, α_a = {hi[0]:g}: {hi[1][key]:.0f})")  # fmt: skip
+    return txt + f" (of {len(pts)} settings)"
+
+
+def _match_txt(free: dict, key: str) -> str:
+    ve, vt = free.get("vac_eig"), free.get("vac_tuned")
+    if ve is None or vt is None or key not in ve or key not in vt:
+        return "not run"
+    ci = vt["ci"] if key == "final" else vt["auc_ci"]
+    txt = "yes" if _overlap(ve, *ci, key=key) else "no"
+    _, worst, _ = vac_study(free, key)
+    if worst is not None and vt[key] != worst[1][key]:
+        g = gap_closed(ve[key], vt[key], worst[1][key])
+        txt += f"; gap closed {g:.0%}" if g >= 0 else "; below the worst setting"
+    return txt
+
+
+def vac_row(free: dict) -> str:
+    """The eigenvalue-step row: final return and, below it, the mean over all trials."""
+    ve, vt = free.get("vac_eig"), free.get("vac_tuned")
+    name = "`vac-lstd --set actor_step=eig hessian=h2` (F2, F7)"
     if ve is None:
-        return (
-            f"| `vac-lstd --set actor_step=eig hessian=h2` (F2, F7) | not run | | | {study_txt} | |"
-        )
-    match = "not run" if vt is None else ("yes" if _overlap(ve, *vt["ci"]) else "no")
-    if vt is not None and worst is not None and vt["final"] != worst[1]["final"]:
-        match += f"; gap closed {gap_closed(ve['final'], vt['final'], worst[1]['final']):.0%}"
+        return f"| {name} | not run | | | {_study_txt(free, 'final')} | |"
     tuned = "not run" if vt is None else f"α_a = 0.3: {_fmt(vt)}, {vt['reps']} reps"
-    return (
-        f"| `vac-lstd --set actor_step=eig hessian=h2` (F2, F7) | {ve['reps']} × "
-        f"{ve['trials']} | {_fmt(ve)} | {tuned} | {study_txt} | {match} |"
-    )
+    row = (f"| {name} | {ve['reps']} × {ve['trials']} | {_fmt(ve)} | {tuned} | "
+           f"{_study_txt(free, 'final')} | {_match_txt(free, 'final')} |")  # fmt: skip
+    if "auc" in ve:
+        tuned_a = "not run" if vt is None else f"α_a = 0.3: {_fmt(vt, 'auc')}"
+        row += (f"\n| the same, mean return over all {ve['trials']} trials (learning speed "
+                f"and final together) | {ve['reps']} × {ve['trials']} | {_fmt(ve, 'auc')} | "
+                f"{tuned_a} | {_study_txt(free, 'auc')} | {_match_txt(free, 'auc')} |")  # fmt: skip
+    return row
 
 
 def vac_study_section(free: dict) -> list[str]:
@@ -610,24 +628,25 @@ def vac_study_section(free: dict) -> list[str]:
         "η_F with α_a retuned per η_F to 0.1, 0.2 or 0.3, Table 4-3), so the study is "
         "Table 4-3's α_a values widened by one point each way (THESIS-AC §3.8 item 8). "
         "`actor_step=eig hessian=h2` steps g/|λ_absmax(H₂)| with H₂ from the critic's V "
-        "shifted by −V_min (`lrsel/agents/second_order.py`), no α_a.",
+        "shifted by −V_min (`lrsel/agents/second_order.py`), no α_a. Worst and median are "
+        "taken by final return.",
         "",
-        "| setting | reps × trials | final return (95 % CI) | 90 % after | success |",
-        "|---|---|---|---|---|",
+        "| setting | reps × trials | final return (95 % CI) | mean return over all trials "
+        "(95 % CI) | 90 % after | success |",
+        "|---|---|---|---|---|---|",
     ]
-    rows = sorted(pts, key=lambda p: p[0])
-    for a, st in rows:
+    for a, st in sorted(pts, key=lambda p: p[0]):
         tag = " (tuned)" if a == 0.3 else ""
         tag += " (worst)" if worst is not None and a == worst[0] else ""
         tag += " (median)" if med is not None and a == med[0] else ""
         lines.append(
             f"| α_a = {a:g}{tag} | {st['reps']} × {st['trials']} | {_fmt(st)} | "
-            f"{_t90(st)} | {_succ(st)} |"
+            f"{_fmt(st, 'auc') if 'auc' in st else '—'} | {_t90(st)} | {_succ(st)} |"
         )
     if ve is not None:
         lines.append(
             f"| actor_step=eig hessian=h2 | {ve['reps']} × {ve['trials']} | {_fmt(ve)} | "
-            f"{_t90(ve)} | {_succ(ve)} |"
+            f"{_fmt(ve, 'auc') if 'auc' in ve else '—'} | {_t90(ve)} | {_succ(ve)} |"
         )
     return lines
 
@@ -696,7 +715,9 @@ def write_free_md(free: dict, path: Path, cmd: str, args) -> None:
         lines.append(
             f"| `vgbp-lstd --set model_k=auto model_scaling=auto` (F4, 9-2 (4)) | {ma['reps']} "
             f"× 200 | {ma['final']:.0f} ({lo:.0f} .. {hi:.0f}) | K = 30, W = [1, 0.1, 1]: "
-            f"{t[0]} ({t[1]} .. {t[2]}) | the thesis has no K/W study | "
+            f"{t[0]} ({t[1]} .. {t[2]}) | the thesis has no K/W study (our sensitivity sweep, "
+            "`docs/results/sensitivity.md`, 5 × 60 trials: K ∈ {10, 20, 30, 50} loses at most "
+            "0.054 of normalised score, W's velocity scale 0.005) | "
             f"{'yes' if overlap else 'no'} |"
         )
     if free.get("vac"):
