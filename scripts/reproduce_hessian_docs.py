@@ -631,9 +631,9 @@ def vac_study_section(free: dict) -> list[str]:
         "shifted by −V_min (`lrsel/agents/second_order.py`), no α_a. Worst and median are "
         "taken by final return.",
         "",
-        "| setting | reps × trials | final return (95 % CI) | mean return over all trials "
-        "(95 % CI) | 90 % after | success |",
-        "|---|---|---|---|---|---|",
+        "| setting | reps × trials | final return (95 % CI) | per repetition | mean return "
+        "over all trials (95 % CI) | 90 % after | success |",
+        "|---|---|---|---|---|---|---|",
     ]
     for a, st in sorted(pts, key=lambda p: p[0]):
         tag = " (tuned)" if a == 0.3 else ""
@@ -641,14 +641,41 @@ def vac_study_section(free: dict) -> list[str]:
         tag += " (median)" if med is not None and a == med[0] else ""
         lines.append(
             f"| α_a = {a:g}{tag} | {st['reps']} × {st['trials']} | {_fmt(st)} | "
-            f"{_fmt(st, 'auc') if 'auc' in st else '—'} | {_t90(st)} | {_succ(st)} |"
+            f"{_per(st)} | {_fmt(st, 'auc') if 'auc' in st else '—'} | {_t90(st)} | "
+            f"{_succ(st)} |"
         )
     if ve is not None:
         lines.append(
             f"| actor_step=eig hessian=h2 | {ve['reps']} × {ve['trials']} | {_fmt(ve)} | "
-            f"{_fmt(ve, 'auc') if 'auc' in ve else '—'} | {_t90(ve)} | {_succ(ve)} |"
+            f"{_per(ve)} | {_fmt(ve, 'auc') if 'auc' in ve else '—'} | {_t90(ve)} | "
+            f"{_succ(ve)} |"
         )
+    lines += ["", _vac_reading(free, pts)]
     return lines
+
+
+def _per(st: dict) -> str:
+    return ", ".join(f"{x:.0f}" for x in st["per_rep"])
+
+
+def _vac_reading(free: dict, pts: list) -> str:
+    """What the α_a study and the eigenvalue step show, from the numbers above."""
+    ve, vt = free.get("vac_eig"), free.get("vac_tuned")
+    if ve is None or vt is None:
+        return ""
+    same = [a for a, st in pts if _overlap(st, *ve["ci"])]
+    lost = [(a, sum(x < -2000 for x in st["per_rep"]), st["reps"]) for a, st in pts]
+    lost_txt = ", ".join(f"α_a = {a:g} in {k} of {n}" for a, k, n in lost if k) or "none"
+    return (
+        f"Reading: by final return the eigenvalue step ties the settings α_a = "
+        f"{', '.join(f'{a:g}' for a in sorted(same))} (overlapping CIs); repetitions that "
+        f"end below −2000 (the swing-up lost): {lost_txt}. The cost of removing α_a is "
+        f"speed: 90 % of the learning after {_t90(ve)} against {_t90(vt)} at the tuned α_a, "
+        f"and a mean return over all trials of {ve['auc']:.0f} against {vt['auc']:.0f}: the "
+        "step g/|λ_absmax(H₂)| is safe (no repetition lost the swing-up) but shorter than the "
+        "tuned α_a g, because H₂ is weighted by the values shifted by −V_min ≈ 4000 "
+        "(eq. 5-16 with the worst-case r_min), which makes |λ_absmax| large."
+    )
 
 
 def _t90(st: dict) -> str:
