@@ -665,6 +665,9 @@ def _vac_reading(free: dict, pts: list) -> str:
         return ""
     same = [a for a, st in pts if _overlap(st, *ve["ci"])]
     lost = [(a, sum(x < -2000 for x in st["per_rep"]), st["reps"]) for a, st in pts]
+    n_lost = sum(x < -2000 for x in ve["per_rep"])
+    safe = "safe (no repetition lost the swing-up)" if n_lost == 0 else (
+        f"not always safe ({n_lost} of {ve['reps']} repetitions lost the swing-up)")  # fmt: skip
     lost_txt = ", ".join(f"α_a = {a:g} in {k} of {n}" for a, k, n in lost if k) or "none"
     return (
         f"Reading: by final return the eigenvalue step ties the settings α_a = "
@@ -672,8 +675,7 @@ def _vac_reading(free: dict, pts: list) -> str:
         f"end below −2000 (the swing-up lost): {lost_txt}. The cost of removing α_a is "
         f"speed: 90 % of the learning after {_t90(ve)} against {_t90(vt)} at the tuned α_a, "
         f"and a mean return over all trials of {ve['auc']:.0f} against {vt['auc']:.0f}: the "
-        "step g/|λ_absmax(H₂)| is safe (no repetition lost the swing-up) but shorter than the "
-        "tuned α_a g, because H₂ is weighted by the values shifted by −V_min ≈ 4000 "
+        f"step g/|λ_absmax(H₂)| is {safe} but shorter than the tuned α_a g, because H₂ is weighted by the values shifted by −V_min ≈ 4000 "
         "(eq. 5-16 with the worst-case r_min), which makes |λ_absmax| large."
     )
 
