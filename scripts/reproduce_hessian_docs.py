@@ -675,8 +675,9 @@ def _vac_reading(free: dict, pts: list) -> str:
         f"end below −2000 (the swing-up lost): {lost_txt}. The cost of removing α_a is "
         f"speed: 90 % of the learning after {_t90(ve)} against {_t90(vt)} at the tuned α_a, "
         f"and a mean return over all trials of {ve['auc']:.0f} against {vt['auc']:.0f}: the "
-        f"step g/|λ_absmax(H₂)| is {safe} but shorter than the tuned α_a g, because H₂ is weighted by the values shifted by −V_min ≈ 4000 "
-        "(eq. 5-16 with the worst-case r_min), which makes |λ_absmax| large."
+        f"step g/|λ_absmax(H₂)| is {safe} but shorter than the tuned α_a g: H₂ weights "
+        "φφᵀ by the values shifted by −V_min ≈ 4000 (eq. 5-16 with the worst-case r_min), "
+        "which makes |λ_absmax| large."
     )
 
 
