@@ -590,10 +590,17 @@ def _match_txt(free: dict, key: str) -> str:
         return "not run"
     ci = vt["ci"] if key == "final" else vt["auc_ci"]
     txt = "yes" if _overlap(ve, *ci, key=key) else "no"
-    _, worst, _ = vac_study(free, key)
+    _, worst, med = vac_study(free, key)
+    if med is not None:
+        txt += "; above" if ve[key] > med[1][key] else "; below"
+        txt += f" the median setting (α_a = {med[0]:g})"
     if worst is not None and vt[key] != worst[1][key]:
         g = gap_closed(ve[key], vt[key], worst[1][key])
-        txt += f"; gap closed {g:.0%}" if g >= 0 else "; below the worst setting"
+        txt += (
+            "; below the worst setting"
+            if g < 0
+            else f"; gap closed {g:.0%}" + (" (better than tuned)" if g > 1 else "")
+        )
     return txt
 
 
@@ -663,21 +670,35 @@ def _vac_reading(free: dict, pts: list) -> str:
     ve, vt = free.get("vac_eig"), free.get("vac_tuned")
     if ve is None or vt is None:
         return ""
-    same = [a for a, st in pts if _overlap(st, *ve["ci"])]
-    lost = [(a, sum(x < -2000 for x in st["per_rep"]), st["reps"]) for a, st in pts]
-    n_lost = sum(x < -2000 for x in ve["per_rep"])
-    safe = "safe (no repetition lost the swing-up)" if n_lost == 0 else (
-        f"not always safe ({n_lost} of {ve['reps']} repetitions lost the swing-up)")  # fmt: skip
-    lost_txt = ", ".join(f"α_a = {a:g} in {k} of {n}" for a, k, n in lost if k) or "none"
+
+    def n_lost(st):
+        return sum(x < -2000 for x in st["per_rep"])
+
+    lost_txt = ", ".join(
+        f"α_a = {a:g} in {n_lost(st)} of {st['reps']}" for a, st in pts if n_lost(st)
+    )
+    clean = sorted(a for a, st in pts if not n_lost(st))
+    t90s = [st["t90"] for _, st in pts if st.get("t90") is not None]
+    safe = (
+        "never lost it"
+        if n_lost(ve) == 0
+        else f"lost it in {n_lost(ve)} of {ve['reps']} repetitions"
+    )
+    auc_clean = [st["auc"] for a, st in pts if not n_lost(st) and "auc" in st]
     return (
-        f"Reading: by final return the eigenvalue step ties the settings α_a = "
-        f"{', '.join(f'{a:g}' for a in sorted(same))} (overlapping CIs); repetitions that "
-        f"end below −2000 (the swing-up lost): {lost_txt}. The cost of removing α_a is "
-        f"speed: 90 % of the learning after {_t90(ve)} against {_t90(vt)} at the tuned α_a, "
-        f"and a mean return over all trials of {ve['auc']:.0f} against {vt['auc']:.0f}: the "
-        f"step g/|λ_absmax(H₂)| is {safe} but shorter than the tuned α_a g: H₂ weights "
-        "φφᵀ by the values shifted by −V_min ≈ 4000 (eq. 5-16 with the worst-case r_min), "
-        "which makes |λ_absmax| large."
+        f"Reading: every repetition of the eigenvalue step ends between "
+        f"{min(ve['per_rep']):.0f} and {max(ve['per_rep']):.0f}, as those of α_a = "
+        f"{', '.join(f'{a:g}' for a in clean) or '—'} do; repetitions that end below −2000 "
+        f"(the swing-up lost): {lost_txt or 'none'}; the eigenvalue step {safe}. Its cost is "
+        f"speed: 90 % of the learning after {_t90(ve)}, against "
+        f"{min(t90s):.0f}–{max(t90s):.0f} s over the α_a study ({_t90(vt)} at the tuned "
+        f"α_a), and a mean return over all trials of {ve['auc']:.0f}, below that of every "
+        f"α_a that never lost the swing-up ({min(auc_clean):.0f} .. {max(auc_clean):.0f})"
+        f"{' and' if ve['auc'] < vt['auc'] else ', above'} the tuned α_a's "
+        f"{vt['auc']:.0f}. The step g/|λ_absmax(H₂)| is shorter than α_a g: H₂ weights φφᵀ "
+        "by the values shifted by −V_min ≈ 4000 (eq. 5-16 with the worst-case r_min), which "
+        "makes |λ_absmax| large. With 5 repetitions a single lost swing-up widens a CI to "
+        "thousands, so 'matched' rests on overlapping wide intervals where a row has one."
     )
 
 
