@@ -592,8 +592,10 @@ def _match_txt(free: dict, key: str) -> str:
     txt = "yes" if _overlap(ve, *ci, key=key) else "no"
     _, worst, med = vac_study(free, key)
     if med is not None:
-        txt += "; above" if ve[key] > med[1][key] else "; below"
-        txt += f" the median setting (α_a = {med[0]:g})"
+        mci = med[1]["ci"] if key == "final" else med[1]["auc_ci"]
+        rel = "tied with" if _overlap(ve, *mci, key=key) else (
+            "above" if ve[key] > med[1][key] else "below")  # fmt: skip
+        txt += f"; {rel} the median setting (α_a = {med[0]:g}, CIs)"
     if worst is not None and vt[key] != worst[1][key]:
         g = gap_closed(ve[key], vt[key], worst[1][key])
         txt += (
