@@ -326,7 +326,10 @@ def write_hessian_md(res: dict, path: Path, cmd: str) -> None:
         (
             "ϑ* is the policy of one `vac-lstd` repetition (seed 0) after 200 trials with its "
             'tuned parameters (the thesis\' "optimal policy vector learned with regular VAC"; '
-            f"its final return {res.get('theta_star_return', float('nan')):.0f}). "
+            f"its final return {res.get('theta_star_return', float('nan')):.0f}; learned before "
+            "`vac-lstd` moved to the factored LSTD-Q mode, which agrees with the per-step "
+            "mode to rounding; stored in `vac-lstd_theta-star/rep-000.agent`, reused, not "
+            "relearned). The fixed-policy estimates use the per-step mode. "
             + (
                 ""
                 if res.get("bfgs_pend") and res.get("asp_star")
