@@ -640,8 +640,9 @@ def vac_study_section(free: dict) -> list[str]:
         "η_F with α_a retuned per η_F to 0.1, 0.2 or 0.3, Table 4-3), so the study is "
         "Table 4-3's α_a values widened by one point each way (THESIS-AC §3.8 item 8). "
         "`actor_step=eig hessian=h2` steps g/|λ_absmax(H₂)| with H₂ from the critic's V "
-        "shifted by −V_min (`lrsel/agents/second_order.py`), no α_a. Worst and median are "
-        "taken by final return.",
+        "shifted by −V_min (`lrsel/agents/second_order.py`), no α_a. The tags below mark "
+        "worst and median by final return; the option table's second VAC row ranks by the "
+        "mean over all trials.",
         "",
         "| setting | reps × trials | final return (95 % CI) | per repetition | mean return "
         "over all trials (95 % CI) | 90 % after | success |",
