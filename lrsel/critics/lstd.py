@@ -214,13 +214,17 @@ class LstdSystem:
             cond = np.inf if rcond == 0.0 else 1.0 / rcond
         else:
             cond = np.inf
+        return self._record_cond(cond)
+
+    def _record_cond(self, cond: float) -> float:
+        """Keep ``cond`` and warn if it exceeds ``cond_warn`` (the caller's caller is named)."""
         self.cond = cond
         if self.cond_warn is not None and not cond <= self.cond_warn:
             warnings.warn(
                 f"LSTD matrix A is ill conditioned: cond_1(A) = {cond:.3g} > {self.cond_warn:.3g}"
                 f" after {self.steps} steps (n = {self.n}); θ = A⁻¹b is unreliable",
                 IllConditionedWarning,
-                stacklevel=3,
+                stacklevel=4,
             )
         return cond
 

@@ -37,14 +37,12 @@ sequence of floating-point operations; measured in :mod:`lrsel.critics.lstdq`).
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 from scipy.linalg import blas, lapack
 
 from lrsel import kernels
 from lrsel.checks import as_int, as_unit
-from lrsel.critics.lstd import IllConditionedWarning, LstdSystem
+from lrsel.critics.lstd import LstdSystem
 
 __all__ = ["FactoredLstdSystem", "DEFAULT_CAP"]
 
@@ -195,15 +193,7 @@ class FactoredLstdSystem(LstdSystem):
             # cond_1(A) = cond_∞(Aᵀ), and ‖Aᵀ‖_∞ = ‖A‖₁
             rcond, _ = lapack.dgecon(self._lu[0], anorm, norm="I")
             cond = np.inf if rcond == 0.0 else 1.0 / rcond
-        self.cond = cond
-        if self.cond_warn is not None and not cond <= self.cond_warn:
-            warnings.warn(
-                f"LSTD matrix A is ill conditioned: cond_1(A) = {cond:.3g} > {self.cond_warn:.3g}"
-                f" after {self.steps} steps (n = {self.n}); θ = A⁻¹b is unreliable",
-                IllConditionedWarning,
-                stacklevel=3,
-            )
-        return cond
+        return self._record_cond(cond)
 
     def end_trial(self, trials: int, block_trials: int) -> None:
         """After every trial: refactorise (θ = A⁻¹b afresh) and refresh ``cond``."""
