@@ -42,6 +42,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from lrsel.agents import agent_class
 from lrsel.analysis import AGGREGATE_COLUMNS, aggregate, learning_summary, read_repetitions
 from lrsel.errors import UserError
 from lrsel.experiment import (
@@ -151,7 +152,13 @@ class Run:
 
     @cached_property
     def fingerprint(self) -> str:
-        return digest(self.configuration)
+        """sha256 of the configuration, without the agent's neutral parameters at their
+        defaults (``Param.neutral``: added later, and at that value the agent is the one
+        earlier folders were written with)."""
+        conf = dict(self.configuration)
+        agent = conf["agent"]
+        conf["agent"] = {**agent, "params": fingerprinted_params(agent["name"], agent["params"])}
+        return digest(conf)
 
     def path(self, rep: int, suffix: str) -> Path:
         """``out/rep-RRR{suffix}`` (suffix ``.csv``, ``.json``, ``.agent``, ``.failed.json``)."""
@@ -215,6 +222,17 @@ class Run:
                 if record.get("fingerprint") == self.fingerprint:
                     out[r] = record["error"]
         return out
+
+
+def fingerprinted_params(agent: str, params: dict[str, Any]) -> dict[str, Any]:
+    """``params`` without the neutral parameters (``Param.neutral``) that are at their
+    declared default."""
+    declared = agent_class(agent).params
+    return {
+        k: v
+        for k, v in params.items()
+        if not (k in declared and declared[k].neutral and v == declared[k].default)
+    }
 
 
 def check_folder(out: Path, fingerprint: str, configuration: dict[str, Any]) -> None:

@@ -307,3 +307,26 @@ def test_a_full_disk_stops_the_run_in_one_line_and_keeps_what_was_written(
     assert f"stopped: cannot write {out}/rep-001.csv: No space left on device" in err[0]
     assert "1 of 2 repetitions are finished and kept" in err[0]
     assert (out / "rep-000.json").is_file() and not (out / "rep-001.json").exists()
+
+
+def test_a_neutral_parameter_at_its_default_stays_out_of_the_fingerprint(tmp_path):
+    from lrsel.agents import agent_class
+    from lrsel.runs import digest
+    from lrsel.spec import load_spec
+
+    declared = agent_class("vac-lstd").params
+    assert declared["q_w"].neutral and not declared["q"].neutral
+    params = agent_class("vac-lstd").resolve_params(load_spec(PEND), {})
+    run = Run(RunConfig(PEND, "vac-lstd", params, trials=1), tmp_path / "a")
+    # a folder written before q_w existed recorded the same configuration without it
+    before = dict(run.configuration)
+    before["agent"] = {
+        "name": "vac-lstd",
+        "params": {k: v for k, v in before["agent"]["params"].items() if k != "q_w"},
+    }
+    assert "q_w" in run.configuration["agent"]["params"]  # still recorded in full
+    assert run.fingerprint == digest(before)
+    # away from its default it is part of what determines the results
+    other = Run(RunConfig(PEND, "vac-lstd", {**params, "q_w": 100.0}, trials=1), tmp_path / "b")
+    tuned = Run(RunConfig(PEND, "vac-lstd", {**params, "q": 0.01}, trials=1), tmp_path / "c")
+    assert len({run.fingerprint, other.fingerprint, tuned.fingerprint}) == 3

@@ -112,7 +112,7 @@ GRADIENT_PARAMS = {
 LSTDQ_PARAMS = {
     "q": Float(1e-3, "A0 = q I, the LSTD-Q initialisation", 0.0, above=True),
     "q_w": Float(0.0, "ours: A0's w block q_w I, a damping of the natural gradient (0: q, "
-                 "the thesis' A0 = q I)", 0.0),
+                 "the thesis' A0 = q I)", 0.0, neutral=True),
 }  # fmt: skip
 TDQ_PARAMS = {"alpha_c": Float(0.1, "critic learning rate α_c", 0.0, above=True)}
 VANILLA_PARAMS = {"eta_F": Float(0.9, "Fisher-matrix forgetting factor η_F", 0.0, 1.0)}

@@ -96,6 +96,11 @@ class Param:
     auto: bool = False
     """Also accept the word ``auto`` (kept as the string ``"auto"``): the agent then chooses
     the value itself (a learning-parameter-free option)."""
+    neutral: bool = False
+    """The default reproduces the agent exactly as it was before this parameter existed (a
+    parameter added later): at its default it stays out of a run's fingerprint
+    (:func:`lrsel.runs.fingerprinted_params`), so run folders written before it was added
+    are still continued and read."""
 
     def __post_init__(self) -> None:
         if self.default is Ellipsis:
