@@ -8,7 +8,7 @@ process and its workers over the wall time) and the speed-up are printed. The cu
 runs are compared too: they must be identical. On a shared machine the result depends on how
 many cores are free: the load average is printed beside it.
 
-    python scripts/bench_sweep.py [--trials 30] [--backend local|ray]
+    python scripts/bench_sweep.py [--trials 60] [--backend local|ray]
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ def timed(sweep: Sweep, out: Path, workers: int, backend: str) -> tuple[float, f
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--trials", type=int, default=30)
+    parser.add_argument("--trials", type=int, default=60)
     parser.add_argument("--backend", default="local", choices=("local", "ray"))
     args = parser.parse_args()
     sweep = Sweep(
