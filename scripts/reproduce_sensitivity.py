@@ -79,6 +79,29 @@ def trial_seconds(root: Path, efforts: list[dict]) -> float:
     return total
 
 
+def ranking(efforts: list[dict]) -> list[str]:
+    """Which agent needs the least tuning: the agents ordered by the share of their grid
+    within 90 % of their own best score, with the largest one-at-a-time loss beside it."""
+    if len(efforts) < 2:
+        return []
+    ordered = sorted(efforts, key=lambda e: -e["share_within_90pct"])
+    parts = []
+    for e in ordered:
+        oat = e["one_at_a_time"]
+        worst = max(oat, key=lambda k: oat[k]["loss_range"]) if oat else None
+        tail = (
+            f", largest loss {oat[worst]['loss_range']:.2f} ({SYMBOLS.get(worst, worst)})"
+            if worst
+            else ""
+        )
+        parts.append(f"{e['study']} {100 * e['share_within_90pct']:.0f} %{tail}")
+    return [
+        "- **Least tuning first** (share of the swept points within 90 % of the agent's own "
+        "best score; the grids differ in size and span, listed above, so compare the shares "
+        "with that in mind): " + "; ".join(parts) + ".",
+    ]
+
+
 def findings(efforts: list[dict]) -> list[str]:
     """Rule-based sentences from the numbers: per study, the parameters ranked by the score
     lost over their range, and the thesis' section 8-1 claims checked against the ranking."""
@@ -150,7 +173,7 @@ def document(md: Path, done: dict[str, Sweep], missing: list[str], skipped: dict
         ]
     for agent, reason in skipped.items():
         lines += [f"Skipped {agent}: {reason}", ""]
-    lines += ["## Findings", ""] + findings(efforts) + [""]
+    lines += ["## Findings", ""] + ranking(efforts) + findings(efforts) + [""]
     lines += ["![sensitivity](figures/sensitivity.png)", ""]
     body = md.read_text().split("\n", 1)[1]  # without its title
     return "\n".join(lines) + body
