@@ -10,7 +10,8 @@ as it finishes, a rerun skips finished ones and a study whose summary exists):
   pendulum, --setup-trials (50) trials, --setup-reps repetitions:
       vgbp-lstd on `setup` with predictor=model (d = the twin's 1-step delay),
       vgbp-lstd on `setup` without it, vgbp-lstd on `setup-predicted` (delay removed)
-  (vac, if registered, on nominal and `setup` for C8.4/C8.5)
+  vac-lstd, --setup-trials trials, --setup-reps repetitions, on nominal and on `setup`
+      (no predictor, as the thesis ran VAC on its setup) for C8.4/C8.5
   `lrsel mismatch` of VGBP-LSTD with predictor=model, --setup-reps x 100 trials, relearning
       on `setup`, `delay` and `setup-predicted` (runs/mismatch_predictor)
 
@@ -68,10 +69,10 @@ def studies(trials: int, reps: int, setup_trials: int, setup_reps: int) -> list[
         Study("setup-predicted_vgbp-lstd", "vgbp-lstd", setup_trials, setup_reps,
               "setup-predicted"),
     ]  # fmt: skip
-    if "vac" in AGENTS:  # another issue's agent: measured once it exists
+    if "vac-lstd" in AGENTS:  # VAC as the thesis ran it on the setup (no predictor, 4-2-5)
         out += [
-            Study("vac", "vac", trials, reps, keep_agents=True),
-            Study("setup_vac", "vac", setup_trials, setup_reps, "setup", keep_agents=True),
+            Study("vac", "vac-lstd", setup_trials, setup_reps, keep_agents=True),
+            Study("setup_vac", "vac-lstd", setup_trials, setup_reps, "setup", keep_agents=True),
         ]
     return out
 
@@ -391,14 +392,14 @@ def claims(m: dict[str, dict]) -> list[tuple[str, str, str, str]]:
     else:
         rows.append((
             "C8.4 VAC's convergence is strongly affected by the setup; VGBP's is not",
-            "no `vac` agent registered in this checkout", "not measured", "—",
+            "the VAC studies (`vac`, `setup_vac`) have not run", "not measured", "—",
         ))  # fmt: skip
     if sp:
         rows.append((
             "C8.5 On the setup the final policies swing up in two swings, almost equal in quality",
             f"VGBP-LSTD with predictor on `setup`: greedy swings {swings_text(sp)}; final return "
             f"{ci(sp)}" + (f"; VAC {swings_text(svac)}, {ci(svac)}" if svac else
-                           "; VAC not registered"),
+                           "; the VAC study has not run"),
             "reproduced" if (sp.get("swings") or []).count(2) >= 0.9 * len(sp.get("swings") or [1])
             and svac else "partly measured" if not svac else "differs",
             "≥ 90 % two swings for both and overlapping final-return CIs",
