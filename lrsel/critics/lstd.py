@@ -121,6 +121,18 @@ class LstdSystem:
 
         ``r - uᵀθ = r + γV(s') - V(s)`` with the θ before this step.
         """
+        delta = self._buffer(e, u, r)
+        if self._m == self.buffer_rows:
+            self.flush()
+        self._lu = None
+        self.steps += 1
+        if self.recursive:
+            self._sherman_morrison(e, u, delta)
+        return delta
+
+    def _buffer(self, e: np.ndarray, u: np.ndarray, r: float) -> float:
+        """Buffer the rank-one term ``e uᵀ`` (added to A at the next flush), add ``r e`` to b;
+        returns ``r - uᵀθ`` with the θ before this step."""
         delta = r - float(u @ self.theta)
         m = self._m
         if kernels.ENABLED:
@@ -130,12 +142,6 @@ class LstdSystem:
             self._U[m] = u
             self.b += r * e
         self._m = m + 1
-        if self._m == self.buffer_rows:
-            self.flush()
-        self._lu = None
-        self.steps += 1
-        if self.recursive:
-            self._sherman_morrison(e, u, delta)
         return delta
 
     def _sherman_morrison(self, e: np.ndarray, u: np.ndarray, delta: float) -> None:

@@ -40,7 +40,6 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import blas, lapack
 
-from lrsel import kernels
 from lrsel.checks import as_int, as_unit
 from lrsel.critics.lstd import LstdSystem
 
@@ -97,15 +96,8 @@ class FactoredLstdSystem(LstdSystem):
     # -- accumulation ------------------------------------------------------------------
     def record(self, e: np.ndarray, u: np.ndarray, r: float) -> float:
         """Add ``e uᵀ`` to A and ``r e`` to b, θ = A⁻¹b; returns ``r - uᵀθ`` (θ before)."""
-        delta = r - float(u @ self.theta)
-        m = self._m
-        if kernels.ENABLED:
-            kernels.lstd_record(self._E[m], self._U[m], self.b, e, u, r)
-        else:
-            self._E[m] = e
-            self._U[m] = u
-            self.b += r * e
-        self._m = m + 1
+        delta = self._buffer(e, u, r)
+        m = self._m - 1
         self.steps += 1
         if self._lu is None or self._m == self.cap:
             self._refactor()
