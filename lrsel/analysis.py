@@ -69,6 +69,16 @@ def mean_ci(x: np.ndarray, level: float = 0.95) -> tuple[np.ndarray, np.ndarray,
     return mean, mean - half, mean + half
 
 
+def first_trial_with(flags: np.ndarray) -> np.ndarray:
+    """Per repetition, the first trial (1-based) whose flag is set, e.g. M3 (THESIS-AC §0.6)
+    from ``reached_top``: ``flags`` ``(R, T)``, NaN (a trial without the metric) counts as
+    unset; NaN for a repetition whose flag was never set."""
+    hit = np.nan_to_num(np.asarray(flags, dtype=float)) > 0.5
+    first = np.argmax(hit, axis=1) + 1.0
+    first[~hit.any(axis=1)] = np.nan
+    return first
+
+
 def aggregate(reps: dict[str, np.ndarray], control_period: float) -> list[tuple]:
     """Rows of ``AGGREGATE_COLUMNS``, one per trial."""
     ret = reps["return"]

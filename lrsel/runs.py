@@ -43,7 +43,13 @@ import mujoco
 import numpy as np
 
 from lrsel.agents import agent_class
-from lrsel.analysis import AGGREGATE_COLUMNS, aggregate, learning_summary, read_repetitions
+from lrsel.analysis import (
+    AGGREGATE_COLUMNS,
+    aggregate,
+    first_trial_with,
+    learning_summary,
+    read_repetitions,
+)
 from lrsel.errors import UserError
 from lrsel.experiment import (
     CSV_COLUMNS,
@@ -358,10 +364,10 @@ def metrics_summary(reps: dict[str, np.ndarray]) -> dict[str, Any]:
     if "diverged" in reps:
         out["diverged_repetitions"] = int(np.sum(reps["diverged"][:, -1] > 0))
     if "reached_top" in reps:
-        top = np.nan_to_num(reps["reached_top"]) > 0
-        first = [int(np.argmax(t)) + 1 for t in top if t.any()]
-        out["first_top_trial_median"] = float(np.median(first)) if first else None
-        out["repetitions_reaching_top"] = len(first)
+        first = first_trial_with(reps["reached_top"])
+        first = first[np.isfinite(first)]
+        out["first_top_trial_median"] = float(np.median(first)) if first.size else None
+        out["repetitions_reaching_top"] = int(first.size)
     if "actor_updates" in reps:
         out["actor_updates_per_trial"] = float(reps["actor_updates"].mean())
     return out

@@ -42,7 +42,7 @@ from scipy import stats
 
 import lrsel
 from lrsel.agents import Agent, agent_class
-from lrsel.analysis import read_repetitions
+from lrsel.analysis import first_trial_with, read_repetitions
 from lrsel.errors import UserError
 from lrsel.experiment import RunConfig
 from lrsel.jobs import Job, JobRunner
@@ -469,13 +469,6 @@ def finished_reps(folder: Path, fingerprint: str | None = None) -> tuple[list[in
     return done, trials, failed
 
 
-def first_top(reached: np.ndarray) -> np.ndarray:
-    """M3 per repetition: the first trial (1-based) whose ``reached_top`` is 1; NaN for a
-    repetition that never reached the top."""
-    top = np.nan_to_num(np.asarray(reached, dtype=float)) > 0
-    return np.array([np.argmax(t) + 1 if t.any() else np.nan for t in top], dtype=float)
-
-
 def median_ci(x: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:
     """Median and its distribution-free ``level`` CI from the order statistics (the
     binomial(n, 1/2) interval; NaN ends where n is too small). NaN entries (a repetition
@@ -512,7 +505,7 @@ def measure_folder(
         "success_final": float(succ[:, -tail:].mean()),
         "m6": m6(ret, failed, reps.get("diverged")), "failed": failed,
         "early_std": float(early.std(axis=0, ddof=1).mean()) if len(ret) > 1 else math.nan,
-        "first_top": first_top(reps["reached_top"]) if "reached_top" in reps else None,
+        "first_top": first_trial_with(reps["reached_top"]) if "reached_top" in reps else None,
         "swings_tail": reps["swings"][:, -tail:] if "swings" in reps else None,
         "updates_col": reps["actor_updates"] if "actor_updates" in reps else None,
     }  # fmt: skip
@@ -646,7 +639,7 @@ def claims(
                 "vac",
             )
         else:
-            first_success = first_top(v["success"])
+            first_success = first_trial_with(v["success"])
             row(
                 "C4.1",
                 "VAC first reaches the top after ≈6 trials",

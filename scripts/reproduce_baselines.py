@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,7 +35,7 @@ from scipy import stats
 
 import lrsel
 from lrsel.agents import AGENTS, Agent, agent_class
-from lrsel.analysis import learning_summary, mean_ci, read_repetitions
+from lrsel.analysis import first_trial_with, learning_summary, mean_ci, read_repetitions
 from lrsel.experiment import RunConfig, run_experiment
 from lrsel.plotting import plot_runs
 from lrsel.records import atomic_write_text, write_json
@@ -168,17 +169,12 @@ def metrics(run_dir: Path, trials: int | None = None, variant: str = "nominal") 
         "speed_up_trial": steepest_rise(curve),
     }
     if "reached_top" in reps:
-        s["first_top"] = [first_true(x) for x in reps["reached_top"]]
+        s["first_top"] = [
+            None if math.isnan(t) else int(t) for t in first_trial_with(reps["reached_top"])
+        ]
     if any(run_dir.glob("rep-*.agent")) and trials is None:
         s["swings"] = greedy_swings(run_dir, variant)
     return s
-
-
-def first_true(flags: np.ndarray) -> int | None:
-    """M3: the first trial (1-based) whose flag is set (the pendulum reached the top), or
-    None if it never was."""
-    hit = np.flatnonzero(np.asarray(flags) > 0.5)
-    return int(hit[0]) + 1 if hit.size else None
 
 
 def steepest_rise(curve: np.ndarray, window: int = 5) -> int:

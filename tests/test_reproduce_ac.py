@@ -42,12 +42,6 @@ def test_median_ci_is_the_order_statistic_interval_of_the_tables(ac):
     assert ac.median_ci(np.array([1.0, 2.0, np.nan]))[0] == 2.0
 
 
-def test_first_top_is_the_first_trial_with_reached_top(ac):
-    reached = np.array([[0, 0, 1, 1, 0], [0, 0, 0, 0, 0], [1, np.nan, 0, 1, 1]], dtype=float)
-    got = ac.first_top(reached)
-    assert got[0] == 3 and math.isnan(got[1]) and got[2] == 1
-
-
 def test_c41_verdict_uses_the_fifty_percent_rule_and_the_median_ci(ac):
     assert ac.c41_verdict(np.full(20, 6.0)).startswith("reproduced (within ±50 %, and 6 inside")
     assert ac.c41_verdict(np.full(20, 8.0)) == (

@@ -13,12 +13,6 @@ sys.modules["reproduce_baselines"] = rb  # dataclasses look their module up ther
 _spec.loader.exec_module(rb)
 
 
-def test_first_true_is_one_based_and_none_when_never():
-    assert rb.first_true(np.array([0, 0, 1, 0, 1])) == 3
-    assert rb.first_true(np.array([1.0, 0.0])) == 1
-    assert rb.first_true(np.zeros(7)) is None
-
-
 def test_steepest_rise_finds_the_step_of_a_step_curve():
     # flat at -4000 up to trial 30 (1-based), -1000 from trial 31 on: the 5-trial moving
     # mean attributed to trial k rises by 600 at each of trials 31..35; the first is the max
