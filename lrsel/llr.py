@@ -60,8 +60,7 @@ done (stored outputs stay the observed ones).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 from scipy.linalg import lapack
@@ -272,9 +271,9 @@ class SampleMemory:
         return np.argpartition(dist, kk - 1)[:kk]
 
 
-@dataclass(frozen=True)
-class LlrFit:
-    """Result of one LLR query at input ``x``.
+class LlrFit(NamedTuple):
+    """Result of one LLR query at input ``x`` (immutable; a named tuple, cheap to build on
+    every step).
 
     Attributes
     ----------
@@ -496,8 +495,10 @@ class LocalLinearModel:
         second neighbour search) and the neighbours' scores are smoothed towards their
         residuals. Under ``"oldest"`` no fit is needed.
         """
-        x = as_vector(x, self.input_dim, "x")
-        y = as_vector(y, self.output_dim, "y")
+        return self._add(as_vector(x, self.input_dim, "x"), as_vector(y, self.output_dim, "y"), fit)
+
+    def _add(self, x: np.ndarray, y: np.ndarray, fit: LlrFit | None) -> int:
+        """:meth:`add` on validated inputs (finite float64 ``(n,)`` and ``(m,)``)."""
         mem = self.memory
         if mem.replacement == "oldest":
             return mem._store(x, y, 0.0)

@@ -180,6 +180,8 @@ class ProcessModel:
         for the fit at (s, a) that the redundancy rule scores the new sample with: its
         neighbours and their residuals are reused and its prediction is evaluated at (s, a).
         This saves one neighbour search per step; without it the memory searches again.
+        The inputs are not checked again: the agents' critics have checked s and s', and a
+        is the agent's own (finite, clipped) action.
         """
         x = np.concatenate([s, a])
         if self.selection is not None:
@@ -187,8 +189,8 @@ class ProcessModel:
             fit = None  # K or W may have changed since the fit
         if fit is not None and fit.residuals is not None:
             y = fit.beta[:, :-1] @ x + fit.beta[:, -1]
-            fit = LlrFit(y, fit.beta, fit.blocks, fit.indices, fit.status, fit.residuals)
-        self.llr.add(x, self.increment(s, s_next), fit)
+            fit = fit._replace(y=y)
+        self.llr._add(x, self.increment(s, s_next), fit)
 
     def local(
         self, s: np.ndarray, a: np.ndarray

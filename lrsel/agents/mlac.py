@@ -63,6 +63,7 @@ from lrsel.agents.groups import (
 )
 from lrsel.agents.params import Choice, Float
 from lrsel.agents.registry import register
+from lrsel.arrays import clip
 from lrsel.critics import LlrCritic
 from lrsel.llr import LocalLinearModel
 from lrsel.rewards import angle_periods
@@ -119,7 +120,7 @@ class Mlac(PredictedNoisyActing, Agent):
         )  # fmt: skip
         self.actor_updates = 0
         """Cumulative number of actor updates (one per learning step)."""
-        self._policy_state = self._policy_action = None
+        self._policy_state = self._policy_action = self._policy_near = None
         self.init_acting()
 
     @classmethod
@@ -130,25 +131,30 @@ class Mlac(PredictedNoisyActing, Agent):
                 "model_capacity": llr_bytes(params["model_capacity"], n + m)}  # fmt: skip
 
     # -- acting -----------------------------------------------------------------------
-    def _policy(self, s: np.ndarray) -> np.ndarray:
-        """π(s): the actor's local fit at s, clipped to the action box (no side effects)."""
-        return np.clip(self.actor.query(s).y, self.low, self.high)
+    def _policy(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(π(s), the actor's neighbours of s): the actor's local fit at s, clipped to the
+        action box (no side effects)."""
+        fit = self.actor.query(s)
+        return clip(fit.y, self.low, self.high), fit.indices
 
     def greedy_action(self, s: np.ndarray) -> np.ndarray:
-        return self._policy(s)
+        return self._policy(s)[0]
 
     def act(self, s: np.ndarray) -> np.ndarray:
         s = self.perceived(s)
-        a = self._policy(s)
-        self._policy_state, self._policy_action = s, a
+        a, near = self._policy(s)
+        self._policy_state, self._policy_action, self._policy_near = s, a, near
         return self.sent(a)
 
     # -- learning ---------------------------------------------------------------------
     def observe(self, s, a, r, s_next, terminal) -> None:
         if self.greedy:
             return
-        a = np.clip(self.applied(a), self.low, self.high)
-        u = self._policy_action if self._policy_state is s else self._policy(s)
+        a = clip(self.applied(a), self.low, self.high)
+        if self._policy_state is s:  # the actor has not changed since act
+            u, near = self._policy_action, self._policy_near
+        else:
+            u, near = self._policy(s)
         beta_s, beta_a, beta_b, fit = self.model.local(s, u)
         if self.p["value_gradient_at"] == "next":
             s_pred = beta_s @ s + beta_a @ u + beta_b
@@ -161,15 +167,17 @@ class Mlac(PredictedNoisyActing, Agent):
         g = dV @ beta_a  # ∂V/∂s · ∂P̂/∂a  (eq. 6-19), shape (m,)
         if self.p["actor_gradient"] == "reward_value":
             g = self.gamma * g - 2.0 * self.P * u
-        self._update_actor(s, a, self.p["actor_alpha"] * g)
+        self._update_actor(s, a, self.p["actor_alpha"] * g, near)
         self.critic.observe(s, r, s_next, terminal)
         self.model.add(s, a, s_next, fit)
 
-    def _update_actor(self, s: np.ndarray, a: np.ndarray, increment: np.ndarray) -> None:
-        """Insert (s, a), then move the K_a neighbours of s (searched before insertion) and
-        the new sample by ``increment``, clipped to the action box (eq. 6-18)."""
+    def _update_actor(
+        self, s: np.ndarray, a: np.ndarray, increment: np.ndarray, near: np.ndarray
+    ) -> None:
+        """Insert (s, a), then move the K_a neighbours ``near`` of s (from the policy's fit,
+        before insertion) and the new sample by ``increment``, clipped to the action box
+        (eq. 6-18)."""
         mem = self.actor.memory
-        near = mem.nearest(s, self.actor.k) if mem.size else np.arange(0)
         slot = self.actor.add(s, a)
         idx = np.unique(np.append(near, slot))
         mem.move_outputs(increment, idx, bounds=(self.low, self.high))

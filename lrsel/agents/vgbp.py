@@ -52,6 +52,7 @@ from lrsel.agents.groups import (
 from lrsel.agents.params import Choice, Float, Int
 from lrsel.agents.registry import register
 from lrsel.agents.value_gradient import first_order_action, next_state_action
+from lrsel.arrays import clip
 from lrsel.critics import LlrCritic, LstdCritic, TdCritic
 from lrsel.rewards import QuadraticReward, angle_periods
 
@@ -99,7 +100,7 @@ class VgbpAgent(PredictedNoisyActing, Agent):
                 s, beta_s, beta_a, beta_b, self.critic, self.reward, self.gamma,
                 self.low, self.high, start=a,
             )  # fmt: skip
-        return np.clip(a, self.low, self.high), fit
+        return clip(a, self.low, self.high), fit
 
     def greedy_action(self, s: np.ndarray) -> np.ndarray:
         return self._greedy(s)[0]

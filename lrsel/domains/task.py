@@ -8,6 +8,7 @@ import numpy as np
 from dm_control.suite import base
 from dm_env import specs
 
+from lrsel.arrays import clip
 from lrsel.rewards import QuadraticReward
 from lrsel.spec import TaskSpec
 
@@ -47,6 +48,7 @@ class SpecTask(base.Task):
         self._action = np.zeros(spec.action_dim)
         self._low, self._high = spec.action_low, spec.action_high
         self._obs_limit = spec.observation_limit
+        self._neg_obs_limit = -spec.observation_limit
         self._saturate = bool(np.isfinite(spec.observation_limit).any())
         self._state = np.zeros(spec.state_dim)
         self._terminal = False
@@ -79,7 +81,7 @@ class SpecTask(base.Task):
                 shape = np.shape(action)
                 raise ValueError(f"action must have shape {self._action.shape}, got {shape}")
             a = a.reshape(self._action.shape)
-        np.clip(a, self._low, self._high, out=self._action)
+        clip(a, self._low, self._high, out=self._action)
         if not np.isfinite(self._action.sum()):
             raise ValueError(f"action must be finite, got {a.tolist()}")
         physics.set_control(self._action)
@@ -102,7 +104,7 @@ class SpecTask(base.Task):
     def get_observation(self, physics) -> collections.OrderedDict:
         s = physics.task_state()
         if self._saturate:
-            np.clip(s, -self._obs_limit, self._obs_limit, out=s)
+            clip(s, self._neg_obs_limit, self._obs_limit, out=s)
         return collections.OrderedDict(state=s)
 
     def get_reward(self, physics) -> float:
