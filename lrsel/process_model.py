@@ -15,7 +15,7 @@ from typing import Literal
 import numpy as np
 
 from lrsel.llr import LlrFit, LocalLinearModel, Replacement
-from lrsel.rewards import angle_periods, wrap_angle
+from lrsel.rewards import angle_periods, wrap_angles_at
 
 K_CANDIDATES = (10, 20, 30, 50, 80)
 """The K of ``k="auto"`` (F4's "K ∈ {10, 20, 30, 50, 80}")."""
@@ -147,6 +147,7 @@ class ProcessModel:
     ) -> None:
         self.n, self.m = state_dim, action_dim
         self.periodic = np.asarray(periodic, dtype=bool)
+        self.wrapped_indices = np.flatnonzero(self.periodic).tolist()
         periods = angle_periods(self.periodic) + [None] * action_dim
         self.llr = LocalLinearModel(
             state_dim + action_dim,
@@ -166,10 +167,7 @@ class ProcessModel:
         )  # fmt: skip
 
     def increment(self, s: np.ndarray, s_next: np.ndarray) -> np.ndarray:
-        d = s_next - s
-        if self.periodic.any():
-            d[self.periodic] = wrap_angle(d[self.periodic])
-        return d
+        return wrap_angles_at(s_next - s, self.wrapped_indices)
 
     def add(
         self, s: np.ndarray, a: np.ndarray, s_next: np.ndarray, fit: LlrFit | None = None
@@ -209,9 +207,7 @@ class ProcessModel:
         step of the learned model (eq. 6-29); no side effects (the predictor's f)."""
         x = np.concatenate([s, a])
         s_next = s + self.llr.query(x).y
-        if self.periodic.any():
-            s_next[self.periodic] = wrap_angle(s_next[self.periodic])
-        return s_next
+        return wrap_angles_at(s_next, self.wrapped_indices)
 
     def stored_states(self) -> np.ndarray:
         """The states s of the stored samples ``(size, n)`` (a copy)."""

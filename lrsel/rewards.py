@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from lrsel.spec import TaskSpec, Termination
@@ -10,6 +12,19 @@ from lrsel.spec import TaskSpec, Termination
 def wrap_angle(x: np.ndarray | float) -> np.ndarray | float:
     """Wrap an angle in rad to [−π, π)."""
     return (x + np.pi) % (2.0 * np.pi) - np.pi
+
+
+_PI, _TAU = np.pi, 2.0 * np.pi
+
+
+def wrap_angles_at(x: np.ndarray, indices: Sequence[int]) -> np.ndarray:
+    """Wrap ``x[j]`` to [−π, π) in place for every ``j`` in ``indices`` (a list of ints);
+    returns ``x``. The same values as :func:`wrap_angle` bit for bit (the same IEEE double
+    floor remainder), element by element: a masked NumPy wrap of one or two entries costs
+    several times more."""
+    for j in indices:
+        x[j] = (x[j] + _PI) % _TAU - _PI
+    return x
 
 
 def angle_periods(periodic) -> list[float | None]:

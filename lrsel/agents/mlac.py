@@ -66,7 +66,7 @@ from lrsel.agents.registry import register
 from lrsel.arrays import clip
 from lrsel.critics import LlrCritic
 from lrsel.llr import LocalLinearModel
-from lrsel.rewards import angle_periods
+from lrsel.rewards import angle_periods, wrap_angles_at
 
 __all__ = ["Mlac"]
 
@@ -157,10 +157,7 @@ class Mlac(PredictedNoisyActing, Agent):
             u, near = self._policy(s)
         beta_s, beta_a, beta_b, fit = self.model.local(s, u)
         if self.p["value_gradient_at"] == "next":
-            s_pred = beta_s @ s + beta_a @ u + beta_b
-            periodic = self.model.periodic
-            if periodic.any():
-                s_pred[periodic] = (s_pred[periodic] + np.pi) % (2 * np.pi) - np.pi
+            s_pred = wrap_angles_at(beta_s @ s + beta_a @ u + beta_b, self.model.wrapped_indices)
             dV = self.critic.gradient(s_pred)
         else:
             dV = self.critic.gradient(s)

@@ -110,7 +110,9 @@ class LinearValue:
 
     # -- the cache ---------------------------------------------------------------------
     def _cached(self, s: np.ndarray) -> bool:
-        return bool((self._memo_state == s).all())
+        # element-wise == on Python floats (NaN, the empty cache, equals nothing): a few
+        # entries compare faster as lists than as arrays
+        return self._memo_state.tolist() == s.tolist()
 
     def _remember(self, s: np.ndarray) -> np.ndarray:
         """φ(s) computed now and kept (with ∂φ/∂s if ``cache_jacobian``); s validated."""
