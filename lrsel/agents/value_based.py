@@ -113,12 +113,14 @@ class DiscreteValueAgent(Agent):
         phi = self._taken_phi if self._taken is not None else self._phi(s)
         i = self._taken if self._taken is not None else self._index(a)
         phi_next = self._phi(s_next)
-        i_next = self._choose(self.q.values(phi_next))
-        self.learn(phi, i, float(r), phi_next, i_next, bool(terminal))
+        q_next = self.q.values(phi_next)
+        i_next = self._choose(q_next)
+        self.learn(phi, i, float(r), phi_next, i_next, bool(terminal), q_next)
         self._next = (s_next, phi_next, i_next)
         self._taken = None
 
-    def learn(self, phi, i, r, phi_next, i_next, terminal) -> None:
+    def learn(self, phi, i, r, phi_next, i_next, terminal, q_next) -> None:
+        """One update from (φ(s), a, r, φ(s'), a', terminal); ``q_next`` = Q(s', ·) before it."""
         raise NotImplementedError
 
     def _index(self, a: np.ndarray) -> int:
@@ -153,7 +155,7 @@ class DiscreteValueAgent(Agent):
 class Sarsa(DiscreteValueAgent):
     """Sarsa(lambda), RBFs per discrete action, epsilon-greedy with eq. 6-40's schedule."""
 
-    def learn(self, phi, i, r, phi_next, i_next, terminal) -> None:
+    def learn(self, phi, i, r, phi_next, i_next, terminal, q_next) -> None:
         self.q.sarsa(phi, i, r, phi_next, i_next, terminal)
 
 
@@ -166,5 +168,5 @@ class QLearning(DiscreteValueAgent):
         "lam": Float(0.0, "trace decay λ (Watkins: cut after exploratory actions)", 0.0, 1.0),
     }
 
-    def learn(self, phi, i, r, phi_next, i_next, terminal) -> None:
-        self.q.q_learning(phi, i, r, phi_next, i_next, terminal)
+    def learn(self, phi, i, r, phi_next, i_next, terminal, q_next) -> None:
+        self.q.q_learning(phi, i, r, phi_next, i_next, terminal, q_next=q_next)

@@ -14,13 +14,16 @@ with the target
     Q-learning (eq. 2-25, Watkins):    r + γ max_b Q(s', b); the traces are cut (e ← 0)
                                         after a step whose next action a' is not greedy
 and r alone for a true terminal s'. With one-hot φ (a table) these are the tabular updates
-of section 2-2-1 with accumulating traces. Every array operation is over whole rows.
+of section 2-2-1 with accumulating traces. Every array operation is over whole rows; with
+numba the trace and weight update runs as one fused loop (:mod:`lrsel.kernels_q`), identical
+bit for bit to the NumPy code.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from lrsel import kernels_q
 from lrsel.checks import as_int, as_positive, as_unit
 from lrsel.critics.base import TraceDecay, trace_factor
 
@@ -68,11 +71,16 @@ class LinearActionValues:
         return phi @ self.theta.T
 
     def _step(self, phi: np.ndarray, a: int, target: float, alpha: float | None) -> float:
-        delta = target - float(self.theta[a] @ phi)
+        theta = self.theta
+        delta = target - float(theta[a] @ phi)
+        c = (self.alpha if alpha is None else alpha) * delta
+        if kernels_q.ENABLED:
+            kernels_q.trace_step(theta, theta, self.trace, a, phi, self._decay, c)
+            return delta
         e = self.trace
         e *= self._decay
         e[a] += phi
-        self.theta += ((self.alpha if alpha is None else alpha) * delta) * e
+        theta += c * e
         return delta
 
     def sarsa(
@@ -99,10 +107,14 @@ class LinearActionValues:
         a_next: int | None = None,
         terminal: bool = False,
         alpha: float | None = None,
+        q_next: np.ndarray | None = None,
     ) -> float:
         """One Watkins Q(λ) step (eq. 2-25); returns δ. If the next action ``a_next`` is not
-        greedy at s', the traces are cut afterwards (λ = 0 makes this moot)."""
-        q_next = self.values(phi_next)
+        greedy at s', the traces are cut afterwards (λ = 0 makes this moot). ``q_next``:
+        ``values(phi_next)`` under the current θ if the caller already has it (the agent's
+        action choice at s'), else it is computed here."""
+        if q_next is None:
+            q_next = self.values(phi_next)
         best = float(q_next.max())
         target = r if terminal else r + self.gamma * best
         delta = self._step(phi, a, target, alpha)
