@@ -12,7 +12,13 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
 import sys  # noqa: E402
+import time  # noqa: E402
 from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from lrsel.agents import agent_class  # noqa: E402
+from lrsel.spec import load_spec  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_agents import steps_per_second  # noqa: E402
@@ -21,11 +27,63 @@ TASKS = ("pendulum-swingup", "arm-regulator")
 AGENTS = ("zero", "sarsa", "q-learning")
 
 
+def transitions(task: str, trials: int) -> list[list[tuple]]:
+    """Recorded (s, r, s', terminal) of ``trials`` trials of uniformly random actions."""
+    import lrsel
+
+    env = lrsel.load(task, seed=0)
+    spec = load_spec(task)
+    rng = np.random.default_rng(0)
+    out = []
+    for _ in range(trials):
+        ts = env.reset()
+        trial = []
+        while not ts.last():
+            s = ts.observation["state"]
+            ts = env.step(rng.uniform(spec.action_low, spec.action_high))
+            trial.append((s, ts.reward, ts.observation["state"], ts.discount == 0.0))
+        out.append(trial)
+    return out
+
+
+def agent_only(task: str, agent: str, data: list[list[tuple]], repeats: int) -> float:
+    """CPU µs per step of the agent alone (act + observe) replaying recorded transitions
+    (its actions are not applied: the cost, not the learning, is measured); the fastest
+    trial of all repeats (the least disturbed by other processes)."""
+    spec = load_spec(task)
+    params = agent_class(agent).resolve_params(spec, {})
+    best = np.inf
+    for _ in range(repeats):
+        ag = agent_class(agent)(spec, params, np.random.default_rng(0))
+        for trial in data:
+            c0 = time.perf_counter()
+            ag.begin_trial(trial[0][0])
+            for s, r, s2, term in trial:
+                a = ag.act(s)
+                ag.observe(s, a, r, s2, term)
+            ag.end_trial()
+            best = min(best, (time.perf_counter() - c0) / len(trial) * 1e6)
+    return best
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=20)
     ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument(
+        "--agent-only",
+        action="store_true",
+        help="only the agents' own µs per step on replayed transitions",
+    )
     a = ap.parse_args()
+    if a.agent_only:
+        for task in TASKS:
+            data = transitions(task, 5)
+            for agent in AGENTS[1:]:
+                agent_only(task, agent, data[:1], 1)  # warm-up
+                us = agent_only(task, agent, data, 3 * a.repeats)
+                print(f"{task:<18} {agent:<11} agent alone {us:7.1f} µs/step")
+        return
     for task in TASKS:  # warm-up (numba cache, imports)
         steps_per_second(task, "sarsa", 2)
     best: dict[tuple[str, str], float] = {}

@@ -80,7 +80,7 @@ class DiscreteValueAgent(Agent):
     @classmethod
     def memory_bytes(cls, task, params) -> dict[str, float]:
         n = rbf_features(params) * params["action_levels"] ** task.action_dim
-        return {"rbf_count": 8.0 * n * 3}
+        return {"rbf_count": 8.0 * n * 4}  # θ and its double buffer, e, the temporary (α δ) e
 
     def _phi(self, s: np.ndarray) -> np.ndarray:
         return self.features(s)
@@ -96,15 +96,39 @@ class DiscreteValueAgent(Agent):
         )
         self._next = None
 
+    @property
+    def last_greedy_action(self) -> np.ndarray | None:
+        """The greedy action at the state of the last ``act``, under θ as it was then.
+
+        Evaluated when first read (the runner reads it only when it records a trial): ``act``
+        keeps φ(s) and the θ array of that moment, which the critic's double buffer leaves
+        unchanged until the update after next; ``observe`` resolves it before that update.
+        """
+        pending = self._greedy_pending
+        if pending is not None:
+            phi, theta = pending
+            self._greedy_pending = None
+            self._last_greedy = self.actions[self.policy.greedy(theta.dot(phi))]
+        return self._last_greedy
+
+    @last_greedy_action.setter
+    def last_greedy_action(self, value: np.ndarray | None) -> None:
+        self._last_greedy, self._greedy_pending = value, None
+
+    _last_greedy: np.ndarray | None = None
+    _greedy_pending: tuple[np.ndarray, np.ndarray] | None = None
+
     def act(self, s: np.ndarray) -> np.ndarray:
-        if self._next is not None and self._next[0] is s:
-            i = self._next[2]
-            phi = self._next[1]
+        nxt = self._next
+        if nxt is not None and nxt[0] is s:  # chosen in observe, under the θ before its update
+            phi, i = nxt[1], nxt[2]
+            self._last_greedy, self._greedy_pending = None, (phi, self.q.theta)
         else:
             phi = self._phi(s)
-            i = self._choose(self.q.values(phi))
+            q = self.q.values(phi)
+            i = self._choose(q)
+            self.last_greedy_action = self.actions[self.policy.greedy(q)]
         self._taken, self._taken_phi = i, phi
-        self.last_greedy_action = self.actions[self.policy.greedy(self.q.values(phi))]
         return self.actions[i].copy()
 
     def observe(self, s, a, r, s_next, terminal) -> None:
@@ -115,6 +139,9 @@ class DiscreteValueAgent(Agent):
         phi_next = self._phi(s_next)
         q_next = self.q.values(phi_next)
         i_next = self._choose(q_next)
+        pending = self._greedy_pending
+        if pending is not None and pending[1] is not self.q.theta:
+            self.last_greedy_action  # noqa: B018 - its θ is the buffer this update overwrites
         self.learn(phi, i, float(r), phi_next, i_next, bool(terminal), q_next)
         self._next = (s_next, phi_next, i_next)
         self._taken = None

@@ -17,6 +17,12 @@ and r alone for a true terminal s'. With one-hot φ (a table) these are the tabu
 of section 2-2-1 with accumulating traces. Every array operation is over whole rows; with
 numba the trace and weight update runs as one fused loop (:mod:`lrsel.kernels_q`), identical
 bit for bit to the NumPy code.
+
+θ is double-buffered: an update writes the new weights into a second array and makes it
+``theta``; the previous array keeps the old weights, unchanged, until the update after. So a
+caller holding ``theta`` from before an update can still evaluate Q under the old weights
+(the agents' greedy action, computed only when asked for); code that wants the current
+weights reads ``theta`` again.
 """
 
 from __future__ import annotations
@@ -65,22 +71,31 @@ class LinearActionValues:
         self._decay = trace_factor(self.gamma, self.lam, trace_decay)
         self.theta = np.full((self.n_actions, self.n_features), float(theta0))
         self.trace = np.zeros_like(self.theta)
+        self._spare = np.empty_like(self.theta)  # where the next update writes θ
+
+    def __setstate__(self, state: dict) -> None:  # objects pickled before the double buffer
+        self.__dict__.update(state)
+        if "_spare" not in state:
+            self._spare = np.empty_like(self.theta)
 
     def values(self, phi: np.ndarray) -> np.ndarray:
         """Q(s, ·) ``(A,)`` from φ(s) ``(n,)``, or ``(B, A)`` from a batch ``(B, n)``."""
+        if phi.ndim == 1:  # φᵀθᵀ as θ φ: the same BLAS gemv, without matmul's overhead
+            return self.theta.dot(phi)
         return phi @ self.theta.T
 
     def _step(self, phi: np.ndarray, a: int, target: float, alpha: float | None) -> float:
-        theta = self.theta
-        delta = target - float(theta[a] @ phi)
+        theta, out = self.theta, self._spare
+        delta = target - float(theta[a].dot(phi))
         c = (self.alpha if alpha is None else alpha) * delta
         if kernels_q.ENABLED:
-            kernels_q.trace_step(theta, theta, self.trace, a, phi, self._decay, c)
-            return delta
-        e = self.trace
-        e *= self._decay
-        e[a] += phi
-        theta += c * e
+            kernels_q.trace_step(out, theta, self.trace, a, phi, self._decay, c)
+        else:
+            e = self.trace
+            e *= self._decay
+            e[a] += phi
+            np.add(theta, c * e, out=out)
+        self.theta, self._spare = out, theta
         return delta
 
     def sarsa(
@@ -95,7 +110,7 @@ class LinearActionValues:
     ) -> float:
         """One Sarsa(λ) step (eqs. 6-10, 6-13, 6-14); returns δ. ``alpha`` overrides α for
         this step (e.g. a decaying step size)."""
-        target = r if terminal else r + self.gamma * float(self.theta[a_next] @ phi_next)
+        target = r if terminal else r + self.gamma * float(self.theta[a_next].dot(phi_next))
         return self._step(phi, a, target, alpha)
 
     def q_learning(
