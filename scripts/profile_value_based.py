@@ -1,6 +1,6 @@
 """cProfile of one sarsa/q-learning repetition (30 trials, seed 0) after a warm-up one.
 
-    PYTHONPATH=$PWD python scripts/profile_value_based.py TASK AGENT [N_LINES]
+PYTHONPATH=$PWD python scripts/profile_value_based.py TASK AGENT [N_LINES]
 """
 
 from __future__ import annotations
