@@ -109,6 +109,45 @@ def test_action_values_identical_with_and_without_kernel(monkeypatch, loops, rul
         assert np.array_equal(got, ref)
 
 
+def reference_q_learning(q, phi, a, r, phi_next, a_next, terminal, q_next):
+    """Watkins' step as ``LinearActionValues.q_learning`` was written before (NumPy max)."""
+    best = float(q_next.max())
+    target = r if terminal else r + q.gamma * best
+    delta = target - float(q.theta[a] @ phi)
+    q.trace *= q._decay
+    q.trace[a] += phi
+    q.theta += (q.alpha * delta) * q.trace
+    if a_next is not None and q_next[a_next] < best:
+        q.trace[:] = 0.0
+    return delta
+
+
+@pytest.mark.parametrize("lam", [0.0, 0.7])
+def test_q_learning_equals_the_previous_code_with_ties_and_non_finite_values(lam):
+    specials = [np.nan, np.inf, -np.inf, 0.0, -0.0, 1.0]
+    with np.errstate(invalid="ignore", over="ignore"):
+        for k in range(300):
+            A, n = int(RNG.choice([2, 3, 9])), int(RNG.choice([5, 50]))
+            fast = LinearActionValues(n, A, 0.5, 0.97, lam)
+            fast.theta[:] = RNG.normal(size=(A, n))
+            fast.trace[:] = RNG.random((A, n))
+            ref = LinearActionValues(n, A, 0.5, 0.97, lam)
+            ref.theta[:], ref.trace[:] = fast.theta, fast.trace
+            q_next = RNG.normal(size=A)
+            if k % 3 == 0:  # ties and special values at random places
+                q_next[RNG.integers(A, size=2)] = RNG.choice(specials, size=2)
+            if k % 3 == 1:
+                q_next[:] = RNG.choice([0.0, 1.0])
+            phi, phi2 = RNG.random(n), RNG.random(n)
+            a, a_next = int(RNG.integers(A)), int(RNG.integers(A))
+            args = (phi, a, float(RNG.normal()), phi2, a_next, bool(k % 5 == 0))
+            d_ref = reference_q_learning(ref, *args, q_next)
+            d = fast.q_learning(*args, q_next=q_next)
+            assert np.array_equal(d, d_ref, equal_nan=True)
+            assert np.array_equal(fast.theta, ref.theta, equal_nan=True)
+            assert np.array_equal(fast.trace, ref.trace, equal_nan=True)
+
+
 def test_dot_products_equal_the_matmul_forms():
     # Q(s, ·) = θ φ by ndarray.dot and the row dot products: the same BLAS calls as the
     # φ @ θᵀ and θ_a @ φ the code used before, so identical bit for bit

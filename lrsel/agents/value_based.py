@@ -138,7 +138,7 @@ class DiscreteValueAgent(Agent):
         i = self._taken if self._taken is not None else self._index(a)
         phi_next = self._phi(s_next)
         q_next = self.q.values(phi_next)
-        i_next = self._choose(q_next)
+        i_next = self.policy.choose(q_next, self.rng)  # learning: not greedy
         pending = self._greedy_pending
         if pending is not None and pending[1] is not self.q.theta:
             self.last_greedy_action  # noqa: B018 - its θ is the buffer this update overwrites

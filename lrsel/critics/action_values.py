@@ -27,6 +27,8 @@ weights reads ``theta`` again.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from lrsel import kernels_q
@@ -130,13 +132,16 @@ class LinearActionValues:
         action choice at s'), else it is computed here."""
         if q_next is None:
             q_next = self.values(phi_next)
-        best = float(q_next.max())
+        q = q_next.tolist()  # a few values: Python's max is exact and 4× faster than NumPy's
+        best = max(q)
+        if math.isnan(sum(q)):  # a NaN (or inf − inf): NumPy's max, which propagates NaN
+            best = float(q_next.max())
         target = r if terminal else r + self.gamma * best
         delta = self._step(phi, a, target, alpha)
-        if a_next is not None and q_next[a_next] < best:
-            self.trace[:] = 0.0
+        if a_next is not None and q[a_next] < best:
+            self.trace.fill(0.0)
         return delta
 
     def end_trial(self) -> None:
         """Traces start at 0 in every trial (e₀ = 0, eq. 6-13)."""
-        self.trace[:] = 0.0
+        self.trace.fill(0.0)
