@@ -86,19 +86,27 @@ def main() -> None:
         return
     for task in TASKS:  # warm-up (numba cache, imports)
         steps_per_second(task, "sarsa", 2)
-    best: dict[tuple[str, str], float] = {}
+    rates: dict[tuple[str, str], list[float]] = {}
     for _ in range(a.repeats):
         for task in TASKS:
             for agent in AGENTS:
-                r = steps_per_second(task, agent, a.trials).cpu
-                best[task, agent] = max(best.get((task, agent), 0.0), r)
+                rates.setdefault((task, agent), []).append(
+                    steps_per_second(task, agent, a.trials).cpu
+                )
     print(f"{a.trials} trials, best of {a.repeats}, load {os.getloadavg()[0]:.2f}")
-    print(f"{'task':<18} {'agent':<11} {'steps/CPU s':>11} {'ratio':>6} {'agent µs/step':>13}")
+    print(
+        f"{'task':<18} {'agent':<11} {'steps/CPU s':>11} {'ratio':>6} {'agent µs/step':>13}"
+        f" {'median round ratio':>18}"
+    )
     for task in TASKS:
-        env = best[task, "zero"]
+        env = max(rates[task, "zero"])
         for agent in AGENTS:
-            r = best[task, agent]
-            print(f"{task:<18} {agent:<11} {r:>11.0f} {r / env:>6.2f} {1e6 / r - 1e6 / env:>13.1f}")
+            r = max(rates[task, agent])
+            per_round = np.median(np.divide(rates[task, agent], rates[task, "zero"]))
+            print(
+                f"{task:<18} {agent:<11} {r:>11.0f} {r / env:>6.2f} {1e6 / r - 1e6 / env:>13.1f}"
+                f" {per_round:>18.2f}"
+            )
 
 
 if __name__ == "__main__":

@@ -101,8 +101,9 @@ class DiscreteValueAgent(Agent):
         """The greedy action at the state of the last ``act``, under θ as it was then.
 
         Evaluated when first read (the runner reads it only when it records a trial): ``act``
-        keeps φ(s) and the θ array of that moment, which the critic's double buffer leaves
-        unchanged until the update after next; ``observe`` resolves it before that update.
+        keeps φ(s) and the θ array of that moment. The critic's double buffer leaves that
+        array unchanged through the next update (which writes the other one); ``observe``
+        evaluates the greedy action before a second update would overwrite it.
         """
         pending = self._greedy_pending
         if pending is not None:
