@@ -20,7 +20,8 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from lrsel.agents import agent_class  # noqa: E402
-from lrsel.experiment import RunConfig, RunObserver, new_agent, run_repetition  # noqa: E402
+from lrsel.experiment import RunConfig, RunObserver, new_agent, repetition  # noqa: E402
+from lrsel.jobs import _agent_from_bytes, _agent_to_bytes  # noqa: E402
 from lrsel.spec import load_spec  # noqa: E402
 
 CASES = (("pendulum-swingup", 30), ("arm-regulator", 6))
@@ -39,14 +40,26 @@ class Greedy(RunObserver):
 
 def curves(task: str, agent: str, trials: int, observe: bool) -> np.ndarray:
     """The numeric columns of every row (wall time excluded), then the learned θ flattened
-    and (``observe``) every step's greedy action, NaN-padded to the row width."""
+    and (``observe``: with greedy evaluations of 1 trial after every third of the run, then
+    the saved and reloaded agent in greedy mode for as many trials) every step's greedy
+    action and the evaluation rows, NaN-padded to the row width."""
     params = agent_class(agent).resolve_params(load_spec(task), {})
     config = RunConfig(task, agent, params, "nominal", trials, 1, seed=0)
+    if observe:
+        config = RunConfig(task, agent, params, "nominal", trials, 1, 0, trials // 3, 1)
     learner = new_agent(config, 0)
     greedy = Greedy() if observe else None
-    rows = run_repetition(config, 0, observer=greedy, agent=learner)
+    result = repetition(config, 0, observer=greedy, agent=learner)
+    rows = result.rows
+    if observe:  # the trained agent saved, loaded and run greedily (an ``evaluate`` job)
+        trained = _agent_from_bytes(agent, _agent_to_bytes(learner))
+        trained.greedy = True
+        rows = rows + repetition(config, 0, observer=greedy, agent=trained).rows
     width = len(rows[0]) - 1
-    extra = [learner.q.theta.ravel(), *(greedy.actions if observe else [])]
+    evals = [
+        np.array([float(v) for v in r if isinstance(v, (int, float))]) for r in result.evaluations
+    ]
+    extra = [learner.q.theta.ravel(), *(greedy.actions if observe else []), *evals]
     flat = np.concatenate(extra)
     flat = np.concatenate([flat, np.full(-len(flat) % width, np.nan)]).reshape(-1, width)
     return np.vstack([_rows(rows), flat])

@@ -127,8 +127,8 @@ class DiscreteValueAgent(Agent):
         else:
             phi = self._phi(s)
             q = self.q.values(phi)
-            i = self._choose(q)
-            self.last_greedy_action = self.actions[self.policy.greedy(q)]
+            i = self._choose(q)  # in greedy mode the greedy action itself
+            self.last_greedy_action = self.actions[i if self.greedy else self.policy.greedy(q)]
         self._taken, self._taken_phi = i, phi
         return self.actions[i].copy()
 
