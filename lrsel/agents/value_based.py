@@ -105,11 +105,8 @@ class DiscreteValueAgent(Agent):
         array unchanged through the next update (which writes the other one); ``observe``
         evaluates the greedy action before a second update would overwrite it.
         """
-        pending = self._greedy_pending
-        if pending is not None:
-            phi, theta = pending
-            self._greedy_pending = None
-            self._last_greedy = self.actions[self.policy.greedy(theta.dot(phi))]
+        if self._greedy_pending is not None:
+            self._evaluate_greedy()
         return self._last_greedy
 
     @last_greedy_action.setter
@@ -117,7 +114,12 @@ class DiscreteValueAgent(Agent):
         self._last_greedy, self._greedy_pending = value, None
 
     _last_greedy: np.ndarray | None = None
-    _greedy_pending: tuple[np.ndarray, np.ndarray] | None = None
+    _greedy_pending: tuple[np.ndarray, np.ndarray] | None = None  # (φ(s), θ array at act)
+
+    def _evaluate_greedy(self) -> None:
+        phi, theta = self._greedy_pending
+        self._greedy_pending = None
+        self._last_greedy = self.actions[self.policy.greedy(theta.dot(phi))]
 
     def act(self, s: np.ndarray) -> np.ndarray:
         nxt = self._next
@@ -142,7 +144,7 @@ class DiscreteValueAgent(Agent):
         i_next = self.policy.choose(q_next, self.rng)  # learning: not greedy
         pending = self._greedy_pending
         if pending is not None and pending[1] is not self.q.theta:
-            self.last_greedy_action  # noqa: B018 - its θ is the buffer this update overwrites
+            self._evaluate_greedy()  # its θ is the buffer this update overwrites
         self.learn(phi, i, float(r), phi_next, i_next, bool(terminal), q_next)
         self._next = (s_next, phi_next, i_next)
         self._taken = None
