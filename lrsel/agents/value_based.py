@@ -80,7 +80,7 @@ class DiscreteValueAgent(Agent):
     @classmethod
     def memory_bytes(cls, task, params) -> dict[str, float]:
         n = rbf_features(params) * params["action_levels"] ** task.action_dim
-        return {"rbf_count": 8.0 * n * 3}
+        return {"rbf_count": 8.0 * n * 4}  # θ and its double buffer, e, the temporary (α δ) e
 
     def _phi(self, s: np.ndarray) -> np.ndarray:
         return self.features(s)
@@ -96,15 +96,42 @@ class DiscreteValueAgent(Agent):
         )
         self._next = None
 
+    @property
+    def last_greedy_action(self) -> np.ndarray | None:
+        """The greedy action at the state of the last ``act``, under θ as it was then.
+
+        Evaluated when first read (the runner reads it only when it records a trial): ``act``
+        keeps φ(s) and the θ array of that moment. The critic's double buffer leaves that
+        array unchanged through the next update (which writes the other one); ``observe``
+        evaluates the greedy action before a second update would overwrite it.
+        """
+        if self._greedy_pending is not None:
+            self._evaluate_greedy()
+        return self._last_greedy
+
+    @last_greedy_action.setter
+    def last_greedy_action(self, value: np.ndarray | None) -> None:
+        self._last_greedy, self._greedy_pending = value, None
+
+    _last_greedy: np.ndarray | None = None
+    _greedy_pending: tuple[np.ndarray, np.ndarray] | None = None  # (φ(s), θ array at act)
+
+    def _evaluate_greedy(self) -> None:
+        phi, theta = self._greedy_pending
+        self._greedy_pending = None
+        self._last_greedy = self.actions[self.policy.greedy(theta.dot(phi))]
+
     def act(self, s: np.ndarray) -> np.ndarray:
-        if self._next is not None and self._next[0] is s:
-            i = self._next[2]
-            phi = self._next[1]
+        nxt = self._next
+        if nxt is not None and nxt[0] is s:  # chosen in observe, under the θ before its update
+            phi, i = nxt[1], nxt[2]
+            self._last_greedy, self._greedy_pending = None, (phi, self.q.theta)
         else:
             phi = self._phi(s)
-            i = self._choose(self.q.values(phi))
+            q = self.q.values(phi)
+            i = self._choose(q)  # in greedy mode the greedy action itself
+            self.last_greedy_action = self.actions[i if self.greedy else self.policy.greedy(q)]
         self._taken, self._taken_phi = i, phi
-        self.last_greedy_action = self.actions[self.policy.greedy(self.q.values(phi))]
         return self.actions[i].copy()
 
     def observe(self, s, a, r, s_next, terminal) -> None:
@@ -113,12 +140,17 @@ class DiscreteValueAgent(Agent):
         phi = self._taken_phi if self._taken is not None else self._phi(s)
         i = self._taken if self._taken is not None else self._index(a)
         phi_next = self._phi(s_next)
-        i_next = self._choose(self.q.values(phi_next))
-        self.learn(phi, i, float(r), phi_next, i_next, bool(terminal))
+        q_next = self.q.values(phi_next)
+        i_next = self.policy.choose(q_next, self.rng)  # learning: not greedy
+        pending = self._greedy_pending
+        if pending is not None and pending[1] is not self.q.theta:
+            self._evaluate_greedy()  # its θ is the buffer this update overwrites
+        self.learn(phi, i, float(r), phi_next, i_next, bool(terminal), q_next)
         self._next = (s_next, phi_next, i_next)
         self._taken = None
 
-    def learn(self, phi, i, r, phi_next, i_next, terminal) -> None:
+    def learn(self, phi, i, r, phi_next, i_next, terminal, q_next) -> None:
+        """One update from (φ(s), a, r, φ(s'), a', terminal); ``q_next`` = Q(s', ·) before it."""
         raise NotImplementedError
 
     def _index(self, a: np.ndarray) -> int:
@@ -153,7 +185,7 @@ class DiscreteValueAgent(Agent):
 class Sarsa(DiscreteValueAgent):
     """Sarsa(lambda), RBFs per discrete action, epsilon-greedy with eq. 6-40's schedule."""
 
-    def learn(self, phi, i, r, phi_next, i_next, terminal) -> None:
+    def learn(self, phi, i, r, phi_next, i_next, terminal, q_next) -> None:
         self.q.sarsa(phi, i, r, phi_next, i_next, terminal)
 
 
@@ -166,5 +198,5 @@ class QLearning(DiscreteValueAgent):
         "lam": Float(0.0, "trace decay λ (Watkins: cut after exploratory actions)", 0.0, 1.0),
     }
 
-    def learn(self, phi, i, r, phi_next, i_next, terminal) -> None:
-        self.q.q_learning(phi, i, r, phi_next, i_next, terminal)
+    def learn(self, phi, i, r, phi_next, i_next, terminal, q_next) -> None:
+        self.q.q_learning(phi, i, r, phi_next, i_next, terminal, q_next=q_next)
