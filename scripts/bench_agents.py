@@ -20,6 +20,7 @@ Sections (all single-threaded BLAS, as in the runner's workers):
   ``__wrapped__`` original), in fresh processes, by wall time.
 
     python scripts/bench_agents.py [--trials 40] [--repeats 3] [--sections agents,full,...]
+                                   [--agents sac,sac:critic=lstd,vac-lstd]
 """
 
 from __future__ import annotations
@@ -94,23 +95,35 @@ def mj_step_rate(task: str, steps: int = 2000) -> float:
     return steps / (time.process_time() - c0)
 
 
-def agent_cases() -> list[tuple[str, str, dict[str, str]]]:
-    cases = []
-    for task in TASKS:
+def agent_cases(only: list[str] | None = None) -> list[tuple[str, str, dict[str, str]]]:
+    """Every registered agent (plus VGBP-LSTD with ``action_form=next_state``) on both tasks;
+    with ``only``, the zero agent and the entries of ``only``, each ``name`` or
+    ``name:key=value[:key=value]`` (an agent with parameter overrides)."""
+    if only is None:
+        chosen = []
         for name in AGENTS:
-            cases.append((task, name, {}))
+            chosen.append((name, {}))
             if name == "vgbp-lstd":
-                cases.append((task, name, {"action_form": "next_state"}))
-    return cases
+                chosen.append((name, {"action_form": "next_state"}))
+    else:
+        chosen = [("zero", {})]
+        for entry in only:
+            name, *sets = entry.split(":")
+            if name not in AGENTS:
+                sys.exit(f"--agents: unknown agent {name!r}; agents: {', '.join(AGENTS)}")
+            over = dict(kv.split("=", 1) for kv in sets)
+            if (name, over) not in chosen:
+                chosen.append((name, over))
+    return [(task, name, over) for task in TASKS for name, over in chosen]
 
 
 def label(agent: str, overrides: dict[str, str]) -> str:
     return agent + "".join(f" {k}={v}" for k, v in overrides.items())
 
 
-def bench_agents(trials: int, repeats: int) -> None:
+def bench_agents(trials: int, repeats: int, only: list[str] | None = None) -> None:
     print(f"\n## agents: {trials} trials per case, best of {repeats} interleaved rounds")
-    cases = agent_cases()
+    cases = agent_cases(only)
     best: dict[tuple, Rate] = {}
     physics: dict[str, float] = {}
     for _ in range(repeats):
@@ -246,7 +259,14 @@ def main() -> None:
     parser.add_argument(
         "--sections", default="agents,full,lstd2401,threads", help="comma-separated sections"
     )
+    parser.add_argument(
+        "--agents",
+        default=None,
+        help="comma-separated agents for the agents section, each name or name:key=value "
+        "(e.g. sac,sac:critic=lstd); the zero agent is always included (default: every agent)",
+    )
     args = parser.parse_args()
+    only = None if args.agents is None else args.agents.split(",")
     sections = args.sections.split(",")
     print(
         f"numba kernels: {'absent' if KERNELS is None else 'on' if KERNELS else 'off'}; "
@@ -257,7 +277,7 @@ def main() -> None:
     steps_per_second("pendulum-swingup", "vgbp-lstd", 2)
     steps_per_second("arm-regulator", "vgbp-lstd", 2)
     if "agents" in sections:
-        bench_agents(args.trials, args.repeats)
+        bench_agents(args.trials, args.repeats, only)
     if "full" in sections:
         bench_full_run(args.full_run_trials, args.repeats)
     if "lstd2401" in sections:
