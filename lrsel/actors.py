@@ -25,6 +25,7 @@ from typing import Literal
 
 import numpy as np
 
+from lrsel import kernels, kernels_ac
 from lrsel.checks import as_int, as_per_dim, as_positive, as_unit
 
 __all__ = ["AngleTest", "FisherEstimate", "GradientLog", "actor_step", "angle_deg"]
@@ -32,10 +33,21 @@ __all__ = ["AngleTest", "FisherEstimate", "GradientLog", "actor_step", "angle_de
 Step = Literal["vanilla", "natural", "normalised"]
 
 
+def norm(u: np.ndarray) -> float:
+    """‖u‖ of a 1-D float array: ``np.linalg.norm``'s own formula, √(u·u) (one ``dot`` and
+    a correctly rounded square root, so the same bits), without its per-call overhead."""
+    return math.sqrt(float(u.dot(u)))
+
+
 def angle_deg(u: np.ndarray, v: np.ndarray) -> float:
     """∠(u, v) = arccos(uᵀv / (‖u‖ ‖v‖)) in degrees; ``inf`` if either is zero or not
     finite (the angle is undefined, so no test passes on it)."""
-    nu, nv = float(np.linalg.norm(u)), float(np.linalg.norm(v))
+    u, v = np.asarray(u, dtype=float), np.asarray(v, dtype=float)
+    return _angle_deg(u, v, norm(u), norm(v))
+
+
+def _angle_deg(u: np.ndarray, v: np.ndarray, nu: float, nv: float) -> float:
+    """:func:`angle_deg` given ‖u‖ and ‖v‖."""
     if not (nu > 0.0 and nv > 0.0 and math.isfinite(nu) and math.isfinite(nv)):
         return math.inf
     c = float(u @ v) / (nu * nv)
@@ -48,17 +60,23 @@ class AngleTest:
     def __init__(self, eps_deg: float, n: int) -> None:
         self.eps_deg = as_positive(eps_deg, "eps_deg", allow_zero=True)
         self.previous = np.zeros(as_int(n, "n", minimum=1))
+        self._previous_norm: float | None = 0.0  # ‖previous‖ when known
         self.last_angle = math.inf
 
     def passed(self, w: np.ndarray) -> bool:
-        """Compare ``w`` with the estimate given last time, then remember ``w``."""
-        self.last_angle = angle_deg(w, self.previous)
+        """Compare ``w`` with the estimate given last time, then remember ``w`` (and ‖w‖,
+        the next test's ‖previous‖)."""
+        nw = norm(w)
+        nv = norm(self.previous) if self._previous_norm is None else self._previous_norm
+        self.last_angle = _angle_deg(w, self.previous, nw, nv)
         self.previous[:] = w
+        self._previous_norm = nw
         return self.last_angle <= self.eps_deg
 
     def restart(self, w: np.ndarray) -> None:
         """Make ``w`` the reference of the next test (after the critic was re-solved)."""
         self.previous[:] = w
+        self._previous_norm = None
 
 
 class FisherEstimate:
@@ -74,6 +92,8 @@ class FisherEstimate:
         η_F ∈ [0, 1], the forgetting factor applied by :meth:`forget`.
     """
 
+    _outer: np.ndarray | None = None  # the NumPy path's φφᵀ buffer, made on first use
+
     def __init__(self, n_features: int, sigma: np.ndarray | float, eta: float) -> None:
         self.n = as_int(n_features, "n_features", minimum=1)
         self.sigma = np.atleast_1d(np.asarray(sigma, dtype=float))
@@ -83,8 +103,14 @@ class FisherEstimate:
         self.N = 0.0
 
     def add(self, phi: np.ndarray) -> None:
-        """One visited state: Φ ← Φ + φφᵀ/σ², N ← N + 1 (4-6, 4-7)."""
-        self.S += np.outer(phi, phi)
+        """One visited state: Φ ← Φ + φφᵀ/σ², N ← N + 1 (4-6, 4-7). ``phi`` is a float
+        ``(n,)`` array (not validated: a per-step call)."""
+        if kernels.ENABLED:
+            kernels_ac.add_outer(self.S, phi, phi)
+        else:
+            if self._outer is None:
+                self._outer = np.empty_like(self.S)
+            kernels_ac.add_outer_reference(self.S, phi, phi, self._outer)
         self.N += 1.0
 
     def forget(self) -> None:

@@ -27,6 +27,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from lrsel import kernels, kernels_ac
 from lrsel.checks import as_per_dim, as_states, as_unit, as_vector
 from lrsel.features.base import Features, SeparableGrid, grid_states
 
@@ -110,7 +111,11 @@ class GaussianPolicy:
         return self.sample_from(self.phi(s), rng)
 
     def sample_from(self, phi: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        return self.mean_from(phi) + self.sigma * rng.standard_normal(self.action_dim)
+        return self.sample_around(self.mean_from(phi), rng)
+
+    def sample_around(self, mu: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """a ~ 𝒩(μ, diag(σ²)) given the mean μ(s) ``(m,)`` (as :meth:`sample_from`)."""
+        return mu + self.sigma * rng.standard_normal(self.action_dim)
 
     def log_prob(self, s: np.ndarray, a: np.ndarray) -> float:
         """ln π(s, a) of the unclipped action ``a`` ``(m,)``."""
@@ -118,6 +123,14 @@ class GaussianPolicy:
         return float(
             -0.5 * z @ z - np.log(self.sigma).sum() - 0.5 * self.action_dim * math.log(2 * math.pi)
         )
+
+    def add_outer(self, c: np.ndarray, phi: np.ndarray) -> None:
+        """ϑ_j ← ϑ_j + c_j φ ``(m,)``, ``(n,)`` in place: the weights plus ``np.outer(c, φ)``,
+        the same numbers without the temporary (not validated: a per-step call)."""
+        if kernels.ENABLED:
+            kernels_ac.add_outer(self.weights, c, phi)
+        else:
+            self.weights += np.outer(c, phi)
 
     # -- derivatives with respect to ϑ -------------------------------------------------
     def score(self, s: np.ndarray, a: np.ndarray) -> np.ndarray:

@@ -82,6 +82,7 @@ from lrsel.agents.second_order import (
     hessian_params,
     make_actor_step,
 )
+from lrsel.checks import as_vector
 from lrsel.critics import LstdCritic, LstdQCritic, TdCritic, TdQCritic
 from lrsel.critics.overfit import feasible_value_range
 from lrsel.features.base import Features
@@ -217,17 +218,30 @@ class GaussianActorCritic(Agent):
         self._stepped_in_trial = False
 
     def act(self, s: np.ndarray) -> np.ndarray:
-        phi = self.policy.phi(s)
+        s = as_vector(s, self.task.state_dim, "s")
+        phi = self._phi_of(s)
         mu = self.policy.mean_from(phi)
         self._s[:], self._phi, self._mu = s, phi, mu
-        self.last_greedy_action = np.clip(mu, self.low, self.high)
+        # np.clip's result, by its own two comparisons (a third of the time on tiny arrays)
+        self.last_greedy_action = np.minimum(np.maximum(mu, self.low), self.high)
         if self.greedy:
             return self.last_greedy_action
-        return self.policy.sample_from(phi, self.rng)
+        return self.policy.sample_around(mu, self.rng)
+
+    def _phi_of(self, s: np.ndarray) -> np.ndarray:
+        """φ(s) of a validated state. The critic evaluated φ(s') of the last transition and
+        keeps it (``LinearValue``'s one-state cache); when actor and critic share the grid
+        (the default) and s is that s', it is reused: one RBF evaluation per step instead of
+        two, with the same numbers (the same function of the same state)."""
+        critic = self.critic
+        if getattr(critic, "features", None) is self.features and critic._cached(s):
+            return critic._memo_phi
+        return self.features._phi(s.reshape(1, -1))[0]
 
     def _features_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """φ(s) and μ(s) as ``act`` computed them (again if s is not the last acted state)."""
-        if not np.array_equal(self._s, s):
+        s = np.asarray(s, dtype=float)
+        if s.shape != self._s.shape or not (self._s == s).all():
             phi = self.policy.phi(s)
             return phi, self.policy.mean_from(phi)
         return self._phi, self._mu
@@ -286,7 +300,7 @@ class Sac(GaussianActorCritic):
             return
         if self.step_rule is None:
             # ϑ_j ← ϑ_j + α_a δ (a_j − μ_j) φ(s)   (2-43, read as in the module docstring)
-            self.policy.weights += np.outer((self.p["alpha_a"] * delta) * (a - mu), phi)
+            self.policy.add_outer((self.p["alpha_a"] * delta) * (a - mu), phi)
         else:
             self.policy.params += self._rule_step(np.outer(delta * (a - mu), phi).reshape(-1))
             self._after_rule_step()

@@ -51,6 +51,7 @@ from typing import Literal
 
 import numpy as np
 
+from lrsel import kernels, kernels_ac
 from lrsel.checks import as_int, as_positive, as_scalar, as_unit, as_vector
 from lrsel.critics.base import LinearValue, TraceDecay, trace_factor
 from lrsel.critics.lstd import LstdStatistics, LstdSystem
@@ -165,16 +166,12 @@ class LstdQCritic(LstdStatistics, LinearValue):
         """Learn from (s, a, r, s') given ψ(s, a); returns δ before the update."""
         psi = as_vector(psi, self.n_w, "psi")
         phi, phi_next = self._transition_features(s, s_next, bool(terminal))
-        nc = self.n_features
-        hat, e, u = self._hat, self.trace, self._u
-        hat[:nc] = phi
-        if self.psi_scale == 1.0:
-            hat[nc:] = psi
-        else:
-            np.multiply(psi, self.psi_scale, out=hat[nc:])
-        e *= self._decay
-        e += hat
-        u[:] = hat
-        if phi_next is not None:
-            u[:nc] -= self.gamma * phi_next
-        return self.system.record(e, u, as_scalar(r, "r"))
+        has_next = phi_next is not None
+        # φ̂, e and u (2-58 to 2-60) in one pass (lrsel.kernels_ac; the same numbers)
+        fast = kernels.ENABLED
+        vectors = kernels_ac.lstdq_vectors if fast else kernels_ac.lstdq_vectors_reference
+        vectors(
+            self._hat, self.trace, self._u, phi, psi, self.psi_scale,
+            phi_next if has_next else phi, self.gamma, self._decay, has_next,
+        )  # fmt: skip
+        return self.system.record(self.trace, self._u, as_scalar(r, "r"))

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lrsel import kernels, kernels_ac
 from lrsel.checks import as_int, as_positive, as_scalar, as_unit, as_vector
 from lrsel.critics.base import LinearValue, TraceDecay, trace_factor
 from lrsel.features.base import Features
@@ -98,9 +99,8 @@ class TdQCritic(LinearValue):
         hat[nc:] = psi
         v_next = 0.0 if phi_next is None else float(phi_next @ self.theta)
         delta = as_scalar(r, "r") + self.gamma * v_next - float(hat @ self.params)
-        self.trace *= self._decay
-        self.trace += hat
-        self.params += (self.alpha * delta) * self.trace
+        step = kernels_ac.td_trace_step if kernels.ENABLED else kernels_ac.td_trace_step_reference
+        step(self.trace, self.params, hat, self._decay, self.alpha * delta)
         return delta
 
     def forget(self, eta: float) -> None:
