@@ -2,10 +2,11 @@
 
 The companions of :mod:`lrsel.kernels` for the blocks of VAC, NAC and SAC
 (:mod:`lrsel.agents.actor_critic`): the rank-one additions of the Fisher sum and of SAC's
-actor step, and the eligibility-trace and feature-vector work of the TD-Q and LSTD-Q
-critics. The same rules hold as there: each kernel performs exactly the IEEE operations of
-the NumPy code it replaces, in the same order (numba does not contract ``a * b + c`` into a
-fused multiply-add without ``fastmath``), every dot product stays a NumPy/BLAS call, and
+actor step, the eligibility-trace and feature-vector work of the TD-Q and LSTD-Q critics,
+and the 1-norm of the Woodbury capacitance matrix of :mod:`lrsel.critics.lstd_factored`. The
+same rules hold as there: each kernel performs exactly the IEEE operations of the NumPy code
+it replaces, in the same order (numba does not contract ``a * b + c`` into a fused multiply-
+add without ``fastmath``), every dot product stays a NumPy/BLAS call, and
 ``tests/test_kernels_ac.py`` checks each kernel against its NumPy reference bit for bit. So
 results do not depend on whether numba is installed.
 
@@ -22,6 +23,8 @@ import numpy as np
 from lrsel import kernels
 
 __all__ = [
+    "abs_colsum_max",
+    "abs_colsum_max_reference",
     "add_outer",
     "add_outer_reference",
     "lstdq_vectors",
@@ -150,3 +153,26 @@ def lstdq_vectors_reference(
     u[:] = hat
     if has_next:
         u[:nc] -= gamma * phi_next
+
+
+# -- the 1-norm of LSTD-Q's capacitance matrix (lrsel.critics.lstd_factored) -----------------
+@_jit
+def abs_colsum_max(C):
+    """‖C‖₁ = max_j Σ_i |C_ij|, each column summed over the rows in order (how NumPy reduces
+    ``axis=0`` of a row-major array); NaN if any column sum is NaN, as ``max`` gives."""
+    m, k = C.shape
+    sums = np.zeros(k)
+    for i in range(m):
+        for j in range(k):
+            sums[j] = sums[j] + abs(C[i, j])
+    best = -np.inf
+    for j in range(k):
+        if np.isnan(sums[j]):
+            return np.nan
+        if sums[j] > best:
+            best = sums[j]
+    return best
+
+
+def abs_colsum_max_reference(C: np.ndarray) -> float:
+    return float(np.abs(C).sum(axis=0).max())

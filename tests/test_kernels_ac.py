@@ -98,6 +98,17 @@ def test_lstdq_vectors_match_reference(loops, nc, nw, psi_scale, has_next):
             assert identical(g, r)
 
 
+@pytest.mark.parametrize("cap, m", [(1, 1), (32, 1), (32, 17), (32, 32), (5, 3)])
+def test_abs_colsum_max_matches_reference(loops, cap, m):
+    for _ in range(20):
+        C = scaled((cap, cap))[:m, :m]  # the capacitance matrix is a corner of a buffer
+        assert kernels_ac.abs_colsum_max(C) == kernels_ac.abs_colsum_max_reference(C)
+    C = scaled((cap, cap))[:m, :m]
+    C[m // 2, m - 1] = np.nan
+    assert math.isnan(kernels_ac.abs_colsum_max(C))
+    assert math.isnan(kernels_ac.abs_colsum_max_reference(C))
+
+
 # -- blocks with the kernels on and off -----------------------------------------------------
 def both_paths(monkeypatch, run):
     out = []
@@ -277,6 +288,7 @@ def test_every_kernel_is_used_by_its_block(monkeypatch, name):
         "add_outer": ("sac", {}),
         "td_trace_step": ("vac-td", {}),
         "lstdq_vectors": ("vac-lstd", {}),
+        "abs_colsum_max": ("vac-lstd", {}),
     }[name]
     params = agent_class(agent).resolve_params(load_spec("pendulum-swingup"), over)
     with pytest.raises(Called):

@@ -40,6 +40,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import blas, lapack
 
+from lrsel import kernels, kernels_ac
 from lrsel.checks import as_int, as_unit
 from lrsel.critics.lstd import LstdSystem
 
@@ -122,7 +123,10 @@ class FactoredLstdSystem(LstdSystem):
         lu, piv, info = lapack.dgetrf(Cm)
         if info != 0:
             return False
-        cnorm = float(np.abs(Cm).sum(axis=0).max())
+        if kernels.ENABLED:
+            cnorm = float(kernels_ac.abs_colsum_max(Cm))  # ‖C‖₁, the same bits
+        else:
+            cnorm = kernels_ac.abs_colsum_max_reference(Cm)
         rcond, _ = lapack.dgecon(lu, cnorm, norm="1")
         if not rcond >= _CAP_RCOND:
             return False
