@@ -124,6 +124,13 @@ class GaussianPolicy:
             -0.5 * z @ z - np.log(self.sigma).sum() - 0.5 * self.action_dim * math.log(2 * math.pi)
         )
 
+    def add_to_params(self, delta: np.ndarray) -> None:
+        """ϑ ← ϑ + Δϑ in place, ``(m * n,)``: ``params += delta`` without the setter's copy
+        of ϑ onto itself, with the setter's check (non-finite parameters raise)."""
+        flat = self.weights.reshape(-1)
+        flat += delta
+        as_vector(flat, self.n_params, "params")
+
     def add_outer(self, c: np.ndarray, phi: np.ndarray) -> None:
         """ϑ_j ← ϑ_j + c_j φ ``(m,)``, ``(n,)`` in place: the weights plus ``np.outer(c, φ)``,
         the same numbers without the temporary (not validated: a per-step call)."""
@@ -140,7 +147,10 @@ class GaussianPolicy:
 
     def score_from(self, phi: np.ndarray, a: np.ndarray, mu: np.ndarray) -> np.ndarray:
         """ψ from φ(s), the drawn action and μ(s) (no feature evaluation)."""
-        return np.outer((a - mu) * self.inv_var, phi).reshape(-1)
+        c = (a - mu) * self.inv_var
+        if c.shape == (1,):
+            return phi * c[0]  # np.outer(c, φ) of one component: the same products
+        return np.outer(c, phi).reshape(-1)
 
     def log_hessian(self, s: np.ndarray) -> np.ndarray:
         """∂²ln π/∂ϑ² ``(m n, m n)`` = −blockdiag(φφᵀ/σ_j²); it does not depend on a."""

@@ -246,6 +246,47 @@ def test_angle_test_with_remembered_norm_matches_reference():
         assert angle_deg(w, previous) == reference_angle(w, previous)
 
 
+def test_score_and_parameter_step_match_the_numpy_formulas():
+    grid = RbfGrid([-1.0, -2.0], [1.0, 2.0], [4, 5])
+    for m in (1, 2):
+        pi = GaussianPolicy(grid, m, [0.1, 0.3][:m], theta0=0.2)
+        for _ in range(50):
+            phi, a, mu = np.abs(scaled(20)), scaled(m), scaled(m)
+            expected = np.outer((a - mu) * pi.inv_var, phi).reshape(-1)
+            assert identical(pi.score_from(phi, a, mu), expected)
+            delta = scaled(20 * m)
+            expected = pi.params + delta
+            pi.add_to_params(delta)
+            assert identical(pi.params, expected)
+        with pytest.raises(ValueError, match="params: contains non-finite"):
+            pi.add_to_params(np.full(20 * m, np.nan))  # as the params setter refuses it
+
+
+def test_same_state_is_elementwise_equality():
+    from lrsel.agents.actor_critic import same_state
+
+    a = np.array([0.5, -0.0])
+    assert same_state(a, np.array([0.5, 0.0]))  # -0.0 == 0.0, as (a == b).all()
+    assert not same_state(a, np.array([0.5, 1e-300]))
+    assert not same_state(np.full(2, np.nan), np.full(2, np.nan))  # the empty cache
+    nan = np.array([np.nan])
+    assert not same_state(nan, nan)  # even the same array object
+    assert not same_state(a, np.array([0.5, 0.0, 0.0]))
+
+
+def test_tdq_forget_by_one_changes_nothing():
+    grid = RbfGrid([-1.0], [1.0], [5])
+    critic = TdQCritic(grid, 5, alpha=0.1)
+    critic.observe(np.array([0.2]), -1.0, np.array([0.3]), psi=scaled(5))
+    params, trace = critic.params.copy(), critic.trace.copy()
+    critic.forget(1.0)
+    assert identical(critic.params, params) and identical(critic.trace, trace)
+    nc = critic.n_features
+    params[nc:] *= 1.0  # what the multiplication gave
+    trace[nc:] *= 1.0
+    assert identical(critic.params, params) and identical(critic.trace, trace)
+
+
 @pytest.mark.parametrize("agent, overrides", AC_CASES)
 def test_act_reuses_the_critics_phi_of_s_next(agent, overrides):
     # after observe(s, a, r, s'), act(s') takes φ(s') from the critic's cache: the same

@@ -120,6 +120,15 @@ VANILLA_PARAMS = {"eta_F": Float(0.9, "Fisher-matrix forgetting factor η_F", 0.
 NATURAL_PARAMS = {"normalise": Bool(True, "step on w/‖w‖ (eq 4-17) instead of w")}
 
 
+def same_state(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two states hold the same numbers (NaN equals nothing; an empty cache holds NaN).
+
+    ``a.tolist() == b.tolist()``: for a few entries a tenth of the time of
+    ``(a == b).all()``. Each ``tolist`` makes new float objects, so the list comparison's
+    identity shortcut never makes a NaN equal to itself."""
+    return a.shape == b.shape and a.tolist() == b.tolist()
+
+
 class GaussianActorCritic(Agent):
     """Common part: features, Gaussian policy, acting and the viewer methods."""
 
@@ -234,14 +243,14 @@ class GaussianActorCritic(Agent):
         (the default) and s is that s', it is reused: one RBF evaluation per step instead of
         two, with the same numbers (the same function of the same state)."""
         critic = self.critic
-        if getattr(critic, "features", None) is self.features and critic._cached(s):
+        if getattr(critic, "features", None) is self.features and same_state(critic._memo_state, s):
             return critic._memo_phi
         return self.features._phi(s.reshape(1, -1))[0]
 
     def _features_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """φ(s) and μ(s) as ``act`` computed them (again if s is not the last acted state)."""
         s = np.asarray(s, dtype=float)
-        if s.shape != self._s.shape or not (self._s == s).all():
+        if not same_state(self._s, s):
             phi = self.policy.phi(s)
             return phi, self.policy.mean_from(phi)
         return self._phi, self._mu
@@ -342,7 +351,7 @@ class PolicyGradientActorCritic(GaussianActorCritic):
             self.gradients.add(self.trial, self.step, self.total_steps, int(update), w, Fw)
         if update:
             if self.step_rule is None:
-                self.policy.params += actor_step(self.step_kind, self.p["alpha_a"], w, Fw)
+                self.policy.add_to_params(actor_step(self.step_kind, self.p["alpha_a"], w, Fw))
             else:
                 self.policy.params += self._rule_step(w if self.step_kind != "vanilla" else Fw)
                 self._after_rule_step()

@@ -106,6 +106,8 @@ class TdQCritic(LinearValue):
     def forget(self, eta: float) -> None:
         """After an actor update: ``w ← η w`` and the w block of the trace ``← η``."""
         eta = as_unit(eta, "eta")
+        if eta == 1.0:
+            return  # x · 1 = x exactly: nothing is forgotten (TD-VAC's η_c = 1)
         nc = self.n_features
         self.params[nc:] *= eta
         self.trace[nc:] *= eta
