@@ -150,7 +150,7 @@ class GaussianPolicy:
         c = (a - mu) * self.inv_var
         if c.shape == (1,):
             return phi * c[0]  # np.outer(c, φ) of one component: the same products
-        return np.outer(c, phi).reshape(-1)
+        return (c[:, None] * phi).reshape(-1)  # np.outer's own broadcast, without its checks
 
     def log_hessian(self, s: np.ndarray) -> np.ndarray:
         """∂²ln π/∂ϑ² ``(m n, m n)`` = −blockdiag(φφᵀ/σ_j²); it does not depend on a."""

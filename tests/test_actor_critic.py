@@ -334,6 +334,23 @@ def test_fixed_policy_mode_and_the_gradient_log():
     agent = new_agent(config, 0)
     run_repetition(config, 0, agent=agent)
     assert (agent.gradients.arrays()["updated"] == 1).sum() == agent.actor_updates > 0
+    log = agent.gradients.arrays()  # NAC's F·w in the log is F of the states visited so far
+    np.testing.assert_allclose(log["Fw"][-1], agent.fisher.matrix() @ agent.critic.w)
+    assert agent.fisher.N == 200  # η_F = 1: every step of the two trials
+
+
+def test_nac_without_the_gradient_log_does_not_accumulate_the_fisher_matrix():
+    # NAC steps on w alone; its F only feeds the gradient log, and the policy is the same
+    spec = load_spec(PEND)
+    runs = []
+    for log in (False, True):
+        params = agent_class("nac-td").resolve_params(spec, {"record_gradients": log})
+        agent = new_agent(RunConfig(PEND, "nac-td", params, trials=2), 0)
+        run_repetition(RunConfig(PEND, "nac-td", params, trials=2), 0, agent=agent)
+        runs.append(agent)
+    assert runs[0].fisher.N == 0 and runs[1].fisher.N > 0
+    assert runs[0].actor_updates == runs[1].actor_updates > 0
+    assert np.array_equal(runs[0].policy.params, runs[1].policy.params)
 
 
 @pytest.mark.parametrize("name", AC_AGENTS)

@@ -36,9 +36,9 @@ toolbox's NonUpdateVAC; the angle test still runs and nothing is forgotten);
 ``record_gradients=true`` keeps every gradient estimate at which the angle test passed and
 each trial's final one (``agent.gradients``, a :class:`lrsel.actors.GradientLog`); with
 ``lrsel run --save-agents`` it is in every ``rep-RRR.agent`` file, and
-:func:`gradient_arrays` reads it back. (NAC keeps a Fisher estimate without forgetting,
-η_F = 1, only so that its log has F·w too.) ``actor_updates`` (the attribute) counts the actor
-updates made so far.
+:func:`gradient_arrays` reads it back. (NAC keeps a Fisher estimate, without forgetting,
+η_F = 1, only then, so that its log has F·w too; without the log its F is not accumulated.)
+``actor_updates`` (the attribute) counts the actor updates made so far.
 
 Choices the thesis leaves open, documented here:
 * the angle test compares w_{k+1} with w_k (the printed ∠(w_k, w_{k−1}) would test the
@@ -227,7 +227,7 @@ class GaussianActorCritic(Agent):
         self._stepped_in_trial = False
 
     def act(self, s: np.ndarray) -> np.ndarray:
-        s = as_vector(s, self.task.state_dim, "s")
+        s = as_vector(s, self.policy.dim, "s")
         phi = self._phi_of(s)
         mu = self.policy.mean_from(phi)
         self._s[:], self._phi, self._mu = s, phi, mu
@@ -320,6 +320,7 @@ class PolicyGradientActorCritic(GaussianActorCritic):
     """VAC/NAC: a Q-critic on [φ; ψ] whose w is tested, then stepped on (module docstring)."""
 
     step_kind = "vanilla"
+    _fisher_used = True  # (agents saved before this attribute existed accumulate F)
 
     def __init__(self, task, params: dict[str, Any], rng: np.random.Generator, **blocks) -> None:
         super().__init__(task, params, rng, **blocks)
@@ -330,6 +331,8 @@ class PolicyGradientActorCritic(GaussianActorCritic):
         self.gradients = GradientLog() if self.p["record_gradients"] else None
         if self.step_kind == "natural" and self.p["normalise"]:
             self.step_kind = "normalised"
+        # F·w is the step of VAC; NAC needs it only for the gradient log (module docstring)
+        self._fisher_used = self.step_kind == "vanilla" or self.gradients is not None
 
     def observe(self, s, a, r, s_next, terminal) -> None:
         if self.greedy:
@@ -338,14 +341,15 @@ class PolicyGradientActorCritic(GaussianActorCritic):
         psi = self.policy.score_from(phi, np.asarray(a, dtype=float), mu)
         if self.step_rule is not None:
             self._observe_for_step_rule(s, phi, psi, r)
-        self.fisher.add(phi)  # Alg. 4.1 line 4
+        if self._fisher_used:
+            self.fisher.add(phi)  # Alg. 4.1 line 4
         self.critic.observe(s, r, s_next, terminal, psi=psi)  # lines 6-10
         self.step += 1
         self.total_steps += 1
         w = self.critic.w
         if not self.angle.passed(w):  # line 12
             return
-        Fw = self.fisher.vanilla(w)
+        Fw = self.fisher.vanilla(w) if self._fisher_used else None
         update = self.p["actor_updates"]
         if self.gradients is not None:
             self.gradients.add(self.trial, self.step, self.total_steps, int(update), w, Fw)
@@ -356,7 +360,8 @@ class PolicyGradientActorCritic(GaussianActorCritic):
                 self.policy.params += self._rule_step(w if self.step_kind != "vanilla" else Fw)
                 self._after_rule_step()
             self.forget()
-            self.fisher.forget()  # line 16
+            if self._fisher_used:
+                self.fisher.forget()  # line 16
             self.angle.restart(self.critic.w)
             self.actor_updates += 1
 
