@@ -3,12 +3,12 @@
 The companions of :mod:`lrsel.kernels` for the blocks of VAC, NAC and SAC
 (:mod:`lrsel.agents.actor_critic`): the rank-one additions of the Fisher sum and of SAC's
 actor step, the eligibility-trace and feature-vector work of the TD-Q and LSTD-Q critics,
-and the 1-norm of the Woodbury capacitance matrix of :mod:`lrsel.critics.lstd_factored`. The
-same rules hold as there: each kernel performs exactly the IEEE operations of the NumPy code
-it replaces, in the same order (numba does not contract ``a * b + c`` into a fused multiply-
-add without ``fastmath``), every dot product stays a NumPy/BLAS call, and
-``tests/test_kernels_ac.py`` checks each kernel against its NumPy reference bit for bit. So
-results do not depend on whether numba is installed.
+and the discount of A and the 1-norm of the Woodbury capacitance matrix of
+:mod:`lrsel.critics.lstd_factored`. The same rules hold as there: each kernel performs
+exactly the IEEE operations of the NumPy code it replaces, in the same order (numba does not
+contract ``a * b + c`` into a fused multiply- add without ``fastmath``), every dot product
+stays a NumPy/BLAS call, and ``tests/test_kernels_ac.py`` checks each kernel against its
+NumPy reference bit for bit. So results do not depend on whether numba is installed.
 
 The switch is the one of :mod:`lrsel.kernels`: callers test ``lrsel.kernels.ENABLED`` at
 every call (``LRSEL_NUMBA=0`` or no numba: the NumPy references run). Each kernel's NumPy
@@ -27,6 +27,8 @@ __all__ = [
     "abs_colsum_max_reference",
     "add_outer",
     "add_outer_reference",
+    "discount_prior",
+    "discount_prior_reference",
     "lstdq_vectors",
     "lstdq_vectors_reference",
     "td_trace_step",
@@ -176,3 +178,21 @@ def abs_colsum_max(C):
 
 def abs_colsum_max_reference(C: np.ndarray) -> float:
     return float(np.abs(C).sum(axis=0).max())
+
+
+# -- the discount of LSTD-Q's A after an actor update (eq 4-10) ------------------------------
+@_jit
+def discount_prior(A, eta, add):
+    """``A ← η A`` and ``A_ii ← A_ii + add`` (add = (1 − η) q), in place, in one pass."""
+    n = A.shape[0]
+    for i in range(n):
+        for j in range(A.shape[1]):
+            A[i, j] = A[i, j] * eta
+        A[i, i] = A[i, i] + add
+
+
+def discount_prior_reference(A: np.ndarray, eta: float, add: float, restore: bool) -> None:
+    """NumPy: ``A *= η``, then (``restore``) ``add`` on the diagonal."""
+    A *= eta
+    if restore:
+        A[np.diag_indices(A.shape[0])] += add

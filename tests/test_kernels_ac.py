@@ -109,6 +109,20 @@ def test_abs_colsum_max_matches_reference(loops, cap, m):
     assert math.isnan(kernels_ac.abs_colsum_max_reference(C))
 
 
+@pytest.mark.parametrize("n", [1, 3, 200])
+def test_discount_prior_matches_reference(loops, n):
+    for eta in (0.99, 0.95, 0.0, 1.0):
+        A = scaled((n, n))
+        got, ref = A.copy(), A.copy()
+        add = (1.0 - eta) * 1e-3
+        kernels_ac.discount_prior(got, eta, add)
+        kernels_ac.discount_prior_reference(ref, eta, add, True)
+        assert identical(got, ref)
+        expected = A * eta  # the reference is what it replaced
+        expected[np.diag_indices(n)] += add
+        assert identical(ref, expected)
+
+
 # -- blocks with the kernels on and off -----------------------------------------------------
 def both_paths(monkeypatch, run):
     out = []
@@ -330,6 +344,7 @@ def test_every_kernel_is_used_by_its_block(monkeypatch, name):
         "td_trace_step": ("vac-td", {}),
         "lstdq_vectors": ("vac-lstd", {}),
         "abs_colsum_max": ("vac-lstd", {}),
+        "discount_prior": ("vac-lstd", {}),
     }[name]
     params = agent_class(agent).resolve_params(load_spec("pendulum-swingup"), over)
     with pytest.raises(Called):

@@ -206,9 +206,11 @@ class FactoredLstdSystem(LstdSystem):
         eta = as_unit(eta, "eta")
         if restore_prior or eta == 0.0 or self._lu is None:
             self.flush()
-            self.A *= eta
-            if restore_prior:
-                self.A[np.diag_indices(self.n)] += (1.0 - eta) * self.q
+            add = (1.0 - eta) * self.q if restore_prior else 0.0
+            if kernels.ENABLED and restore_prior:
+                kernels_ac.discount_prior(self.A, eta, add)  # one pass, the same numbers
+            else:
+                kernels_ac.discount_prior_reference(self.A, eta, add, restore_prior)
             self.b *= eta
             self._refactor()
             return
