@@ -128,7 +128,10 @@ class FisherEstimate:
         if self.N <= 0:
             return np.zeros_like(w)
         W = np.asarray(w, dtype=float).reshape(self.inv_var.size, self.n)
-        return ((W @ self.S) * (self.inv_var[:, None] / self.N)).reshape(-1)
+        G = W @ self.S
+        for j, iv in enumerate(self.inv_var.tolist()):
+            G[j] *= iv / self.N  # (W S) · (1/σ_j²)/N row by row: the same divisions, products
+        return G.reshape(-1)
 
 
 def actor_step(kind: Step, alpha: float, w: np.ndarray, Fw: np.ndarray | None) -> np.ndarray:

@@ -147,9 +147,11 @@ class GaussianPolicy:
 
     def score_from(self, phi: np.ndarray, a: np.ndarray, mu: np.ndarray) -> np.ndarray:
         """ψ from φ(s), the drawn action and μ(s) (no feature evaluation)."""
+        if a.shape == mu.shape == (1,):
+            # one component: np.outer(c, φ) is φ·c, with c = (a − μ)/σ² by the same two
+            # IEEE operations on Python floats
+            return phi * ((a.item(0) - mu.item(0)) * self.inv_var.item(0))
         c = (a - mu) * self.inv_var
-        if c.shape == (1,):
-            return phi * c[0]  # np.outer(c, φ) of one component: the same products
         return (c[:, None] * phi).reshape(-1)  # np.outer's own broadcast, without its checks
 
     def log_hessian(self, s: np.ndarray) -> np.ndarray:

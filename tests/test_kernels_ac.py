@@ -155,6 +155,19 @@ def test_fisher_sum_matches_reference(monkeypatch, loops):
     assert identical(ref[-2], S)
 
 
+@pytest.mark.parametrize("m", [1, 2, 3])
+def test_vanilla_gradient_matches_the_broadcast_formula(m):
+    for _ in range(30):
+        f = FisherEstimate(40, np.abs(scaled(m)) + 1e-3, 0.9)
+        for _ in range(int(RNG.integers(1, 30))):
+            f.add(np.abs(scaled(40)))
+            if RNG.random() < 0.3:
+                f.forget()
+        w = scaled(m * 40)
+        expected = ((w.reshape(m, 40) @ f.S) * (f.inv_var[:, None] / f.N)).reshape(-1)
+        assert identical(f.vanilla(w), expected)  # the formula it replaced
+
+
 def test_policy_add_outer_matches_numpy(monkeypatch, loops):
     grid = RbfGrid([-1.0, -2.0], [1.0, 2.0], [4, 5])
 
