@@ -27,6 +27,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from lrsel import kernels, kernels_ac
 from lrsel.checks import as_per_dim, as_states, as_unit, as_vector
 from lrsel.features.base import Features, SeparableGrid, grid_states
 
@@ -110,7 +111,11 @@ class GaussianPolicy:
         return self.sample_from(self.phi(s), rng)
 
     def sample_from(self, phi: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        return self.mean_from(phi) + self.sigma * rng.standard_normal(self.action_dim)
+        return self.sample_around(self.mean_from(phi), rng)
+
+    def sample_around(self, mu: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """a ~ 𝒩(μ, diag(σ²)) given the mean μ(s) ``(m,)`` (as :meth:`sample_from`)."""
+        return mu + self.sigma * rng.standard_normal(self.action_dim)
 
     def log_prob(self, s: np.ndarray, a: np.ndarray) -> float:
         """ln π(s, a) of the unclipped action ``a`` ``(m,)``."""
@@ -118,6 +123,21 @@ class GaussianPolicy:
         return float(
             -0.5 * z @ z - np.log(self.sigma).sum() - 0.5 * self.action_dim * math.log(2 * math.pi)
         )
+
+    def add_to_params(self, delta: np.ndarray) -> None:
+        """ϑ ← ϑ + Δϑ in place, ``(m * n,)``: ``params += delta`` without the setter's copy
+        of ϑ onto itself, with the setter's check (non-finite parameters raise)."""
+        flat = self.weights.reshape(-1)
+        flat += delta
+        as_vector(flat, self.n_params, "params")
+
+    def add_outer(self, c: np.ndarray, phi: np.ndarray) -> None:
+        """ϑ_j ← ϑ_j + c_j φ ``(m,)``, ``(n,)`` in place: the weights plus ``np.outer(c, φ)``,
+        the same numbers without the temporary (not validated: a per-step call)."""
+        if kernels.ENABLED:
+            kernels_ac.add_outer(self.weights, c, phi)
+        else:
+            self.weights += np.outer(c, phi)
 
     # -- derivatives with respect to ϑ -------------------------------------------------
     def score(self, s: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -127,7 +147,12 @@ class GaussianPolicy:
 
     def score_from(self, phi: np.ndarray, a: np.ndarray, mu: np.ndarray) -> np.ndarray:
         """ψ from φ(s), the drawn action and μ(s) (no feature evaluation)."""
-        return np.outer((a - mu) * self.inv_var, phi).reshape(-1)
+        if a.shape == mu.shape == (1,):
+            # one component: np.outer(c, φ) is φ·c, with c = (a − μ)/σ² by the same two
+            # IEEE operations on Python floats
+            return phi * ((a.item(0) - mu.item(0)) * self.inv_var.item(0))
+        c = (a - mu) * self.inv_var
+        return (c[:, None] * phi).reshape(-1)  # np.outer's own broadcast, without its checks
 
     def log_hessian(self, s: np.ndarray) -> np.ndarray:
         """∂²ln π/∂ϑ² ``(m n, m n)`` = −blockdiag(φφᵀ/σ_j²); it does not depend on a."""

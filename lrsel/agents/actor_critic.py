@@ -36,9 +36,9 @@ toolbox's NonUpdateVAC; the angle test still runs and nothing is forgotten);
 ``record_gradients=true`` keeps every gradient estimate at which the angle test passed and
 each trial's final one (``agent.gradients``, a :class:`lrsel.actors.GradientLog`); with
 ``lrsel run --save-agents`` it is in every ``rep-RRR.agent`` file, and
-:func:`gradient_arrays` reads it back. (NAC keeps a Fisher estimate without forgetting,
-η_F = 1, only so that its log has F·w too.) ``actor_updates`` (the attribute) counts the actor
-updates made so far.
+:func:`gradient_arrays` reads it back. (NAC keeps a Fisher estimate, without forgetting,
+η_F = 1, only then, so that its log has F·w too; without the log its F is not accumulated.)
+``actor_updates`` (the attribute) counts the actor updates made so far.
 
 Choices the thesis leaves open, documented here:
 * the angle test compares w_{k+1} with w_k (the printed ∠(w_k, w_{k−1}) would test the
@@ -82,6 +82,7 @@ from lrsel.agents.second_order import (
     hessian_params,
     make_actor_step,
 )
+from lrsel.checks import as_vector
 from lrsel.critics import LstdCritic, LstdQCritic, TdCritic, TdQCritic
 from lrsel.critics.overfit import feasible_value_range
 from lrsel.features.base import Features
@@ -117,6 +118,15 @@ LSTDQ_PARAMS = {
 TDQ_PARAMS = {"alpha_c": Float(0.1, "critic learning rate α_c", 0.0, above=True)}
 VANILLA_PARAMS = {"eta_F": Float(0.9, "Fisher-matrix forgetting factor η_F", 0.0, 1.0)}
 NATURAL_PARAMS = {"normalise": Bool(True, "step on w/‖w‖ (eq 4-17) instead of w")}
+
+
+def same_state(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two states hold the same numbers (NaN equals nothing; an empty cache holds NaN).
+
+    ``a.tolist() == b.tolist()``: for a few entries a tenth of the time of
+    ``(a == b).all()``. Each ``tolist`` makes new float objects, so the list comparison's
+    identity shortcut never makes a NaN equal to itself."""
+    return a.shape == b.shape and a.tolist() == b.tolist()
 
 
 class GaussianActorCritic(Agent):
@@ -217,17 +227,30 @@ class GaussianActorCritic(Agent):
         self._stepped_in_trial = False
 
     def act(self, s: np.ndarray) -> np.ndarray:
-        phi = self.policy.phi(s)
+        s = as_vector(s, self.policy.dim, "s")
+        phi = self._phi_of(s)
         mu = self.policy.mean_from(phi)
         self._s[:], self._phi, self._mu = s, phi, mu
-        self.last_greedy_action = np.clip(mu, self.low, self.high)
+        # np.clip's result, by its own two comparisons (a third of the time on tiny arrays)
+        self.last_greedy_action = np.minimum(np.maximum(mu, self.low), self.high)
         if self.greedy:
             return self.last_greedy_action
-        return self.policy.sample_from(phi, self.rng)
+        return self.policy.sample_around(mu, self.rng)
+
+    def _phi_of(self, s: np.ndarray) -> np.ndarray:
+        """φ(s) of a validated state. The critic evaluated φ(s') of the last transition and
+        keeps it (``LinearValue``'s one-state cache); when actor and critic share the grid
+        (the default) and s is that s', it is reused: one RBF evaluation per step instead of
+        two, with the same numbers (the same function of the same state)."""
+        critic = self.critic
+        if getattr(critic, "features", None) is self.features and same_state(critic._memo_state, s):
+            return critic._memo_phi
+        return self.features._phi(s.reshape(1, -1))[0]
 
     def _features_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """φ(s) and μ(s) as ``act`` computed them (again if s is not the last acted state)."""
-        if not np.array_equal(self._s, s):
+        s = np.asarray(s, dtype=float)
+        if not same_state(self._s, s):
             phi = self.policy.phi(s)
             return phi, self.policy.mean_from(phi)
         return self._phi, self._mu
@@ -286,7 +309,7 @@ class Sac(GaussianActorCritic):
             return
         if self.step_rule is None:
             # ϑ_j ← ϑ_j + α_a δ (a_j − μ_j) φ(s)   (2-43, read as in the module docstring)
-            self.policy.weights += np.outer((self.p["alpha_a"] * delta) * (a - mu), phi)
+            self.policy.add_outer((self.p["alpha_a"] * delta) * (a - mu), phi)
         else:
             self.policy.params += self._rule_step(np.outer(delta * (a - mu), phi).reshape(-1))
             self._after_rule_step()
@@ -297,6 +320,7 @@ class PolicyGradientActorCritic(GaussianActorCritic):
     """VAC/NAC: a Q-critic on [φ; ψ] whose w is tested, then stepped on (module docstring)."""
 
     step_kind = "vanilla"
+    _fisher_used = True  # (agents saved before this attribute existed accumulate F)
 
     def __init__(self, task, params: dict[str, Any], rng: np.random.Generator, **blocks) -> None:
         super().__init__(task, params, rng, **blocks)
@@ -307,6 +331,8 @@ class PolicyGradientActorCritic(GaussianActorCritic):
         self.gradients = GradientLog() if self.p["record_gradients"] else None
         if self.step_kind == "natural" and self.p["normalise"]:
             self.step_kind = "normalised"
+        # F·w is the step of VAC; NAC needs it only for the gradient log (module docstring)
+        self._fisher_used = self.step_kind == "vanilla" or self.gradients is not None
 
     def observe(self, s, a, r, s_next, terminal) -> None:
         if self.greedy:
@@ -315,25 +341,27 @@ class PolicyGradientActorCritic(GaussianActorCritic):
         psi = self.policy.score_from(phi, np.asarray(a, dtype=float), mu)
         if self.step_rule is not None:
             self._observe_for_step_rule(s, phi, psi, r)
-        self.fisher.add(phi)  # Alg. 4.1 line 4
+        if self._fisher_used:
+            self.fisher.add(phi)  # Alg. 4.1 line 4
         self.critic.observe(s, r, s_next, terminal, psi=psi)  # lines 6-10
         self.step += 1
         self.total_steps += 1
         w = self.critic.w
         if not self.angle.passed(w):  # line 12
             return
-        Fw = self.fisher.vanilla(w)
+        Fw = self.fisher.vanilla(w) if self._fisher_used else None
         update = self.p["actor_updates"]
         if self.gradients is not None:
             self.gradients.add(self.trial, self.step, self.total_steps, int(update), w, Fw)
         if update:
             if self.step_rule is None:
-                self.policy.params += actor_step(self.step_kind, self.p["alpha_a"], w, Fw)
+                self.policy.add_to_params(actor_step(self.step_kind, self.p["alpha_a"], w, Fw))
             else:
                 self.policy.params += self._rule_step(w if self.step_kind != "vanilla" else Fw)
                 self._after_rule_step()
             self.forget()
-            self.fisher.forget()  # line 16
+            if self._fisher_used:
+                self.fisher.forget()  # line 16
             self.angle.restart(self.critic.w)
             self.actor_updates += 1
 

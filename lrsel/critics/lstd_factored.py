@@ -40,6 +40,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import blas, lapack
 
+from lrsel import kernels, kernels_ac
 from lrsel.checks import as_int, as_unit
 from lrsel.critics.lstd import LstdSystem
 
@@ -122,7 +123,10 @@ class FactoredLstdSystem(LstdSystem):
         lu, piv, info = lapack.dgetrf(Cm)
         if info != 0:
             return False
-        cnorm = float(np.abs(Cm).sum(axis=0).max())
+        if kernels.ENABLED:
+            cnorm = float(kernels_ac.abs_colsum_max(Cm))  # ‖C‖₁, the same bits
+        else:
+            cnorm = kernels_ac.abs_colsum_max_reference(Cm)
         rcond, _ = lapack.dgecon(lu, cnorm, norm="1")
         if not rcond >= _CAP_RCOND:
             return False
@@ -202,9 +206,11 @@ class FactoredLstdSystem(LstdSystem):
         eta = as_unit(eta, "eta")
         if restore_prior or eta == 0.0 or self._lu is None:
             self.flush()
-            self.A *= eta
-            if restore_prior:
-                self.A[np.diag_indices(self.n)] += (1.0 - eta) * self.q
+            add = (1.0 - eta) * self.q if restore_prior else 0.0
+            if kernels.ENABLED and restore_prior:
+                kernels_ac.discount_prior(self.A, eta, add)  # one pass, the same numbers
+            else:
+                kernels_ac.discount_prior_reference(self.A, eta, add, restore_prior)
             self.b *= eta
             self._refactor()
             return
