@@ -29,6 +29,7 @@ import numpy as np
 
 __all__ = [
     "ENABLED",
+    "KernelSet",
     "add_sq_dist",
     "llr_design",
     "llr_system",
@@ -42,45 +43,56 @@ __all__ = [
 ENABLED: bool = os.environ.get("LRSEL_NUMBA", "1") != "0" and find_spec("numba") is not None
 """Whether the blocks use these kernels (read at every call, so tests can switch it)."""
 
-NAMES: list[str] = []
-"""Every function of this module compiled by numba (the public kernels and their helpers)."""
 
-_STUBS: dict = {}
-_COMPILED: dict = {}
+class KernelSet:
+    """The numba kernels of one module, compiled together on the first call of any of them.
 
-
-def _jit(fn):
-    """Register ``fn`` for compilation; numba is imported on the first kernel call only.
-
-    Importing numba and initialising its compiler costs about 1 s per process, which a
-    process that never runs an agent (``lrsel list``, the CLI's parent) should not pay.
-    The first call of any stub compiles every kernel (so kernels calling kernels see
-    compiled code) and puts the compiled functions in place of the stubs that are still
-    there (not of functions a test put in their place); ``py_func`` is the plain loop.
+    Used as the decorator of each kernel (``_jit = KernelSet(globals())``). Importing numba
+    and initialising its compiler costs about 1 s per process, which a process that never
+    runs an agent (``lrsel list``, the CLI's parent) should not pay; so a decorated function
+    becomes a stub whose first call compiles every kernel of the module (callees first, so
+    kernels calling kernels see compiled code) and puts the compiled functions in place of
+    the stubs still in the module (not of functions a test put in their place).
+    ``stub.py_func`` is the plain loop. Without numba (:data:`ENABLED` False) the functions
+    stay plain Python.
     """
-    NAMES.append(fn.__name__)
-    if not ENABLED:
-        return fn
 
-    def stub(*args):
-        if not _COMPILED:
-            _compile_all()
-        return _COMPILED[fn.__name__](*args)
+    def __init__(self, namespace: dict) -> None:
+        self.namespace = namespace
+        self.names: list[str] = []
+        """Every function registered (the public kernels and their helpers)."""
+        self._stubs: dict = {}
+        self._compiled: dict = {}
 
-    stub.py_func = fn
-    stub.__name__ = fn.__name__
-    stub.__doc__ = fn.__doc__
-    _STUBS[fn.__name__] = (fn, stub)
-    return stub
+    def __call__(self, fn):
+        self.names.append(fn.__name__)
+        if not ENABLED:
+            return fn
+        compiled = self._compiled
+
+        def stub(*args):
+            if not compiled:
+                self._compile_all()
+            return compiled[fn.__name__](*args)
+
+        stub.py_func = fn
+        stub.__name__ = fn.__name__
+        stub.__doc__ = fn.__doc__
+        self._stubs[fn.__name__] = (fn, stub)
+        return stub
+
+    def _compile_all(self) -> None:
+        import numba
+
+        for name, (fn, stub) in self._stubs.items():  # definition order: callees first
+            self._compiled[name] = numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+            if self.namespace[name] is stub:
+                self.namespace[name] = self._compiled[name]
 
 
-def _compile_all() -> None:
-    import numba
-
-    for name, (fn, stub) in _STUBS.items():  # in definition order: callees before callers
-        _COMPILED[name] = numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
-        if globals()[name] is stub:
-            globals()[name] = _COMPILED[name]
+_jit = KernelSet(globals())
+NAMES: list[str] = _jit.names
+"""Every function of this module compiled by numba (the public kernels and their helpers)."""
 
 
 # -- LLR (lrsel.llr) ------------------------------------------------------------------------

@@ -35,40 +35,9 @@ __all__ = [
     "td_trace_step_reference",
 ]
 
-NAMES: list[str] = []
+_jit = kernels.KernelSet(globals())
+NAMES: list[str] = _jit.names
 """Every function of this module compiled by numba."""
-
-_STUBS: dict = {}
-_COMPILED: dict = {}
-
-
-def _jit(fn):
-    """Register ``fn`` for compilation on the first call of any kernel of this module
-    (the pattern of :func:`lrsel.kernels._jit`: numba is imported only when needed;
-    ``py_func`` is the plain loop)."""
-    NAMES.append(fn.__name__)
-    if not kernels.ENABLED:
-        return fn
-
-    def stub(*args):
-        if not _COMPILED:
-            _compile_all()
-        return _COMPILED[fn.__name__](*args)
-
-    stub.py_func = fn
-    stub.__name__ = fn.__name__
-    stub.__doc__ = fn.__doc__
-    _STUBS[fn.__name__] = (fn, stub)
-    return stub
-
-
-def _compile_all() -> None:
-    import numba
-
-    for name, (fn, stub) in _STUBS.items():
-        _COMPILED[name] = numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
-        if globals()[name] is stub:
-            globals()[name] = _COMPILED[name]
 
 
 # -- rank-one additions: the Fisher sum Σ φφᵀ (4-6) and SAC's actor step (2-43) -------------

@@ -13,46 +13,21 @@ numba does not contract ``θ + c v`` into a fused multiply-add without ``fastmat
 result is identical bit for bit (``tests/test_kernels_q.py`` checks it). δ itself, a dot
 product whose summation order BLAS chooses, stays a NumPy call.
 
-numba is optional, as for :mod:`lrsel.kernels`: without it, or with ``LRSEL_NUMBA=0``,
-:data:`ENABLED` is False and the block runs its NumPy code. numba is imported on the first
-kernel call only; the compiled code is cached next to this file.
+numba is optional, as for :mod:`lrsel.kernels`, whose switch this shares: without it, or
+with ``LRSEL_NUMBA=0``, :data:`lrsel.kernels.ENABLED` is False and the block runs its NumPy
+code. numba is imported on the first kernel call only; the compiled code is cached next to
+this file.
 """
 
 from __future__ import annotations
 
-import os
-from importlib.util import find_spec
+from lrsel.kernels import KernelSet
 
-__all__ = ["ENABLED", "trace_step"]
+__all__ = ["trace_step"]
 
-ENABLED: bool = os.environ.get("LRSEL_NUMBA", "1") != "0" and find_spec("numba") is not None
-"""Whether the block uses these kernels (read at every call, so tests can switch it)."""
-
-NAMES: list[str] = []
+_jit = KernelSet(globals())
+NAMES: list[str] = _jit.names
 """Every function of this module compiled by numba."""
-
-_COMPILED: dict = {}
-
-
-def _jit(fn):
-    """Register ``fn``; compile it with numba on its first call (``py_func``: the plain loop)."""
-    NAMES.append(fn.__name__)
-    if not ENABLED:
-        return fn
-
-    def stub(*args):
-        if fn.__name__ not in _COMPILED:
-            import numba
-
-            _COMPILED[fn.__name__] = numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
-            if globals()[fn.__name__] is stub:  # not if a test put something in its place
-                globals()[fn.__name__] = _COMPILED[fn.__name__]
-        return _COMPILED[fn.__name__](*args)
-
-    stub.py_func = fn
-    stub.__name__ = fn.__name__
-    stub.__doc__ = fn.__doc__
-    return stub
 
 
 @_jit

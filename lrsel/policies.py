@@ -188,6 +188,10 @@ class EpsilonGreedy:
         """An action index: random with probability ε, else greedy with random tie-break."""
         if rng.random() < self.epsilon:
             return int(rng.integers(self.n_actions))
+        v = q.tolist()  # a unique, finite-sum maximum in Python: a tenth of NumPy's calls
+        m = max(v)
+        if v.count(m) == 1 and not math.isnan(sum(v)):
+            return v.index(m)
         best = np.flatnonzero(q == np.max(q))
         return int(best[0] if best.size == 1 else rng.choice(best))
 

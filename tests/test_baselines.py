@@ -131,7 +131,7 @@ def test_mlac_actor_update_moves_the_neighbours_and_the_new_sample_only():
     d[:, 0] = np.minimum(d[:, 0], 2 * np.pi - d[:, 0])
     near = np.argsort(((d * [1.0, 0.1]) ** 2).sum(axis=1))[:4]
     before = mem.Y[:30].copy()
-    agent._update_actor(s, np.array([2.9]), np.array([0.5]))
+    agent._update_actor(s, np.array([2.9]), np.array([0.5]), agent._policy(s)[1])
     after = mem.Y[:31]
     expected = before.copy()
     expected[near] = np.clip(expected[near] + 0.5, -3, 3)

@@ -25,7 +25,7 @@ from lrsel.spec import load_spec
 RNG = np.random.default_rng(18)
 
 
-KERNELS = [name for name in kernels.__all__ if name != "ENABLED"]
+KERNELS = [name for name in kernels.__all__ if name not in ("ENABLED", "KernelSet")]
 
 
 @pytest.fixture(params=["compiled", "python"])

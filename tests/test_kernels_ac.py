@@ -290,7 +290,7 @@ def test_score_and_parameter_step_match_the_numpy_formulas():
 
 
 def test_same_state_is_elementwise_equality():
-    from lrsel.agents.actor_critic import same_state
+    from lrsel.arrays import same_state
 
     a = np.array([0.5, -0.0])
     assert same_state(a, np.array([0.5, 0.0]))  # -0.0 == 0.0, as (a == b).all()

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lrsel import kernels_q
+from lrsel import kernels, kernels_q
 from lrsel.agents import agent_class
 from lrsel.critics.action_values import LinearActionValues
 from lrsel.experiment import RunConfig, run_repetition
@@ -102,7 +102,7 @@ def drive(q: LinearActionValues, rule: str, steps: int, seed: int) -> list:
 def test_action_values_identical_with_and_without_kernel(monkeypatch, loops, rule, lam, shape):
     results = []
     for enabled in (True, False):
-        monkeypatch.setattr(kernels_q, "ENABLED", enabled)
+        monkeypatch.setattr(kernels, "ENABLED", enabled)
         q = LinearActionValues(shape[1], shape[0], 0.5, 0.97, lam)
         results.append(drive(q, rule, 150, seed=3))
     for got, ref in zip(*results, strict=True):
@@ -212,7 +212,7 @@ def test_learning_curves_identical_with_and_without_kernel(monkeypatch):
         config = RunConfig("pendulum-swingup", name, params, trials=3, seed=3)
         rows = []
         for enabled in (True, False):
-            monkeypatch.setattr(kernels_q, "ENABLED", enabled)
+            monkeypatch.setattr(kernels, "ENABLED", enabled)
             rows.append([r[:6] for r in run_repetition(config, 0)])
         assert rows[0] == rows[1]
 
@@ -224,7 +224,7 @@ def test_the_kernel_is_used_by_the_update(monkeypatch):
     def stub(*args):
         raise Called
 
-    monkeypatch.setattr(kernels_q, "ENABLED", True)
+    monkeypatch.setattr(kernels, "ENABLED", True)
     monkeypatch.setattr(kernels_q, "trace_step", stub)
     with pytest.raises(Called):
         LinearActionValues(3, 2, 0.5, 0.9, 0.5).sarsa(np.ones(3), 0, 1.0, np.ones(3), 1)

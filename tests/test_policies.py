@@ -102,3 +102,26 @@ def test_epsilon_greedy_frequencies_match_its_probabilities():
     assert eg.greedy(q) == 1
     eg.epsilon = 0.0
     assert {eg.choose(np.array([0.0, 2.0, 1.0]), rng) for _ in range(50)} == {1}
+
+
+def test_epsilon_greedy_choice_matches_the_numpy_rule_with_the_same_draws():
+    # the unique-maximum shortcut must choose what np.flatnonzero(q == max) does, and use
+    # the random stream the same way (ties, ±0, ±inf, NaN-free vectors; 3 actions)
+    from lrsel.policies import EpsilonGreedy
+
+    gen = np.random.default_rng(7)
+    Q = gen.integers(-2, 3, size=(5000, 3)).astype(float)
+    Q[::7, 1] = -0.0
+    Q[::11, 2] = np.inf
+    Q[::13] = [-np.inf, -np.inf, 0.5]
+    policy = EpsilonGreedy(3, 0.2)
+    r1, r2 = np.random.default_rng(3), np.random.default_rng(3)
+    for q in Q:
+        got = policy.choose(q, r1)
+        if r2.random() < 0.2:
+            want = int(r2.integers(3))
+        else:
+            best = np.flatnonzero(q == np.max(q))
+            want = int(best[0] if best.size == 1 else r2.choice(best))
+        assert got == want
+    assert r1.random() == r2.random()  # the streams are still in step

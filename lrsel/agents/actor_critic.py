@@ -82,6 +82,7 @@ from lrsel.agents.second_order import (
     hessian_params,
     make_actor_step,
 )
+from lrsel.arrays import clip, same_state
 from lrsel.checks import as_vector
 from lrsel.critics import LstdCritic, LstdQCritic, TdCritic, TdQCritic
 from lrsel.critics.overfit import feasible_value_range
@@ -118,15 +119,6 @@ LSTDQ_PARAMS = {
 TDQ_PARAMS = {"alpha_c": Float(0.1, "critic learning rate α_c", 0.0, above=True)}
 VANILLA_PARAMS = {"eta_F": Float(0.9, "Fisher-matrix forgetting factor η_F", 0.0, 1.0)}
 NATURAL_PARAMS = {"normalise": Bool(True, "step on w/‖w‖ (eq 4-17) instead of w")}
-
-
-def same_state(a: np.ndarray, b: np.ndarray) -> bool:
-    """Whether two states hold the same numbers (NaN equals nothing; an empty cache holds NaN).
-
-    ``a.tolist() == b.tolist()``: for a few entries a tenth of the time of
-    ``(a == b).all()``. Each ``tolist`` makes new float objects, so the list comparison's
-    identity shortcut never makes a NaN equal to itself."""
-    return a.shape == b.shape and a.tolist() == b.tolist()
 
 
 class GaussianActorCritic(Agent):
@@ -232,7 +224,7 @@ class GaussianActorCritic(Agent):
         mu = self.policy.mean_from(phi)
         self._s[:], self._phi, self._mu = s, phi, mu
         # np.clip's result, by its own two comparisons (a third of the time on tiny arrays)
-        self.last_greedy_action = np.minimum(np.maximum(mu, self.low), self.high)
+        self.last_greedy_action = clip(mu, self.low, self.high)
         if self.greedy:
             return self.last_greedy_action
         return self.policy.sample_around(mu, self.rng)
@@ -243,9 +235,8 @@ class GaussianActorCritic(Agent):
         (the default) and s is that s', it is reused: one RBF evaluation per step instead of
         two, with the same numbers (the same function of the same state)."""
         critic = self.critic
-        if getattr(critic, "features", None) is self.features and same_state(critic._memo_state, s):
-            return critic._memo_phi
-        return self.features._phi(s.reshape(1, -1))[0]
+        phi = critic.cached_features(s) if critic.features is self.features else None
+        return self.features._phi(s.reshape(1, -1))[0] if phi is None else phi
 
     def _features_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """φ(s) and μ(s) as ``act`` computed them (again if s is not the last acted state)."""

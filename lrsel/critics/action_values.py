@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from lrsel import kernels_q
+from lrsel import kernels, kernels_q
 from lrsel.checks import as_int, as_positive, as_unit
 from lrsel.critics.base import TraceDecay, trace_factor
 
@@ -90,7 +90,7 @@ class LinearActionValues:
         theta, out = self.theta, self._spare
         delta = target - float(theta[a].dot(phi))
         c = (self.alpha if alpha is None else alpha) * delta
-        if kernels_q.ENABLED:
+        if kernels.ENABLED:
             kernels_q.trace_step(out, theta, self.trace, a, phi, self._decay, c)
         else:
             e = self.trace

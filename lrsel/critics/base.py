@@ -30,6 +30,7 @@ from typing import Literal
 
 import numpy as np
 
+from lrsel.arrays import same_state
 from lrsel.checks import as_scalar, as_states, as_unit, as_vector
 from lrsel.features.base import Features, SeparableGrid, grid_states
 
@@ -110,9 +111,13 @@ class LinearValue:
 
     # -- the cache ---------------------------------------------------------------------
     def _cached(self, s: np.ndarray) -> bool:
-        # element-wise == on Python floats (NaN, the empty cache, equals nothing): a few
-        # entries compare faster as lists than as arrays
-        return self._memo_state.tolist() == s.tolist()
+        return same_state(self._memo_state, s)
+
+    def cached_features(self, s: np.ndarray) -> np.ndarray | None:
+        """φ(s) if s ``(dim,)`` is the state whose features were evaluated last (s' of the
+        last observed transition), else ``None``: for an agent whose own features are the
+        critic's, so that it evaluates them once per step. Read-only."""
+        return self._memo_phi if self._cached(s) else None
 
     def _remember(self, s: np.ndarray) -> np.ndarray:
         """φ(s) computed now and kept (with ∂φ/∂s if ``cache_jacobian``); s validated."""
