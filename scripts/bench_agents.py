@@ -9,7 +9,10 @@ Sections (all single-threaded BLAS, as in the runner's workers):
   the trials after the first (what one core does, insensitive to other processes queueing
   for the cores of a shared machine) —, the ratio to the zero agent on the same task (goal
   >= 0.5), and bare ``mj_step`` per CPU second (the task's substeps per control step).
-  Rounds are interleaved and the best of ``--repeats`` is kept.
+  Rounds are interleaved and the best of ``--repeats`` is kept. On a loaded machine the
+  best rates of two cases may come from different load phases, so each case is also paired
+  with a zero-agent run made just before it, and the median of these paired ratios over the
+  rounds is printed ("paired"): the figure to read there.
 * full run: one 200-trial VGBP-LSTD pendulum repetition, learning time (goal <= 3 s).
 * 2401 RBFs: an LSTD critic on the 7⁴ arm grid of section 7-2-2 fed real arm transitions,
   per-step ``observe`` rate in the batched mode (solve every 4 trials of 200 steps, as VGBP on
@@ -122,30 +125,46 @@ def label(agent: str, overrides: dict[str, str]) -> str:
 
 
 def bench_agents(trials: int, repeats: int, only: list[str] | None = None) -> None:
-    print(f"\n## agents: {trials} trials per case, best of {repeats} interleaved rounds")
+    print(
+        f"\n## agents: {trials} trials per case, best of {repeats} interleaved rounds; 'paired':"
+        " median over rounds of the CPU ratio to a zero-agent run made just before the case"
+    )
     cases = agent_cases(only)
     best: dict[tuple, Rate] = {}
+    paired: dict[tuple, list[float]] = {}
     physics: dict[str, float] = {}
     for _ in range(repeats):
         for task, agent, over in cases:
             key = (task, agent, tuple(over.items()))
+            if agent != "zero":  # the load changes within a round: pair each case with
+                zero = steps_per_second(task, "zero", trials)  # an environment-alone run
+                best[(task, "zero", ())] = best_of(best.get((task, "zero", ())), zero)
             r = steps_per_second(task, agent, trials, **over)
-            old = best.get(key, Rate(0.0, 0.0, 0.0))
-            best[key] = Rate(max(old.wall, r.wall), max(old.cpu, r.cpu), r.wall_s)
+            best[key] = best_of(best.get(key), r)
+            if agent != "zero":
+                paired.setdefault(key, []).append(r.cpu / zero.cpu)
         for task in TASKS:
             physics[task] = max(physics.get(task, 0.0), mj_step_rate(task))
     print(
         f"{'task':<18} {'agent':<30} {'wall steps/s':>12} {'ratio':>6}"
-        f" {'CPU steps/s':>12} {'ratio':>6} {'mj_step/s':>10} {'ratio':>6}"
+        f" {'CPU steps/s':>12} {'ratio':>6} {'paired':>6} {'mj_step/s':>10} {'ratio':>6}"
     )
     for task, agent, over in cases:
-        r = best[(task, agent, tuple(over.items()))]
-        env = best[(task, "zero", ())]
+        key = (task, agent, tuple(over.items()))
+        r, env = best[key], best[(task, "zero", ())]
+        pair = float(np.median(paired[key])) if key in paired else 1.0
         print(
             f"{task:<18} {label(agent, over):<30} {r.wall:>12.0f} {r.wall / env.wall:>6.2f}"
-            f" {r.cpu:>12.0f} {r.cpu / env.cpu:>6.2f} {physics[task]:>10.0f}"
+            f" {r.cpu:>12.0f} {r.cpu / env.cpu:>6.2f} {pair:>6.2f} {physics[task]:>10.0f}"
             f" {r.cpu / physics[task]:>6.2f}"
         )
+
+
+def best_of(old: Rate | None, new: Rate) -> Rate:
+    """The higher rates of two measurements of one case."""
+    if old is None:
+        return new
+    return Rate(max(old.wall, new.wall), max(old.cpu, new.cpu), new.wall_s)
 
 
 def bench_full_run(trials: int, repeats: int) -> None:
