@@ -57,6 +57,8 @@ def _angle_deg(u: np.ndarray, v: np.ndarray, nu: float, nv: float) -> float:
 class AngleTest:
     """Passes when the newest estimate is within ``eps_deg`` degrees of the previous one."""
 
+    _previous_norm: float | None = None  # None: not known, computed (agents saved before it)
+
     def __init__(self, eps_deg: float, n: int) -> None:
         self.eps_deg = as_positive(eps_deg, "eps_deg", allow_zero=True)
         self.previous = np.zeros(as_int(n, "n", minimum=1))

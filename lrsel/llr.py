@@ -60,7 +60,8 @@ done (stored outputs stay the observed ones).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Literal, NamedTuple
+from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from scipy.linalg import lapack
@@ -271,9 +272,9 @@ class SampleMemory:
         return np.argpartition(dist, kk - 1)[:kk]
 
 
-class LlrFit(NamedTuple):
-    """Result of one LLR query at input ``x`` (immutable; a named tuple, cheap to build on
-    every step).
+@dataclass(frozen=True)
+class LlrFit:
+    """Result of one LLR query at input ``x``.
 
     Attributes
     ----------

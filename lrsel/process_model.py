@@ -166,6 +166,14 @@ class ProcessModel:
             if auto else None
         )  # fmt: skip
 
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        # models saved before these attributes existed: no online model selection (F4),
+        # the wrapped components from the flags
+        self.__dict__.setdefault("selection", None)
+        if "wrapped_indices" not in state:
+            self.wrapped_indices = np.flatnonzero(self.periodic).tolist()
+
     def increment(self, s: np.ndarray, s_next: np.ndarray) -> np.ndarray:
         return wrap_angles_at(s_next - s, self.wrapped_indices)
 
@@ -187,7 +195,7 @@ class ProcessModel:
             fit = None  # K or W may have changed since the fit
         if fit is not None and fit.residuals is not None:
             y = fit.beta[:, :-1] @ x + fit.beta[:, -1]
-            fit = fit._replace(y=y)
+            fit = LlrFit(y, fit.beta, fit.blocks, fit.indices, fit.status, fit.residuals)
         self.llr._add(x, self.increment(s, s_next), fit)
 
     def local(

@@ -100,6 +100,8 @@ class Mlac(PredictedNoisyActing, Agent):
         **predictor_params(),
     }  # fmt: skip
 
+    _policy_near: np.ndarray | None = None  # (agents saved before it)
+
     def __init__(self, task, params: dict[str, Any], rng: np.random.Generator) -> None:
         super().__init__(task, params, rng)
         p = self.p
