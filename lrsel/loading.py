@@ -78,6 +78,10 @@ def load(task: str, variant: str = "nominal", seed: Seed = None) -> control.Envi
             f"control period {period:g} s is not a multiple of the {dt:g} s time step "
             f"(e.g. {' or '.join(f'{k * dt:g}' for k in near)})"
         )
+    if period < dt or abs(steps - round(steps)) > 1e-8:
+        # accepted (within 1e-8 relative) but outside dm_control's checks (at least one
+        # step, within 1e-8 absolute of a multiple): hand it the exact multiple
+        period = round(steps) * dt
     env = control.Environment(
         physics,
         SpecTask(spec, random=task_random),

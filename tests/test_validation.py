@@ -123,7 +123,11 @@ def test_every_accepted_arm_control_period_runs_a_trial(period):
     trial_runs_at(ARM, period)
 
 
-@pytest.mark.parametrize("task, period", [(PEND, 0.065), (ARM, 0.003), (ARM, 2.5), (ARM, 10.0)])
+@pytest.mark.parametrize(
+    "task, period",
+    [(PEND, 0.065), (ARM, 0.003), (ARM, 2.5), (ARM, 10.0), (ARM, 0.0009999999999998127),
+     (ARM, 9.9999999999)],
+)  # fmt: skip
 def test_the_periods_that_crashed_run(task, period):
     trial_runs_at(task, period)
     lrsel.load(task, f"control_period={period}")  # accepted
