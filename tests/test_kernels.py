@@ -28,14 +28,10 @@ RNG = np.random.default_rng(18)
 KERNELS = [name for name in kernels.__all__ if name not in ("ENABLED", "KernelSet")]
 
 
-@pytest.fixture(params=["compiled", "python"])
-def loops(request, monkeypatch):
+@pytest.fixture
+def loops(kernel_loops):
     """Run the kernels compiled (numba, when installed) or as the plain Python loops."""
-    if request.param == "python":
-        for name in kernels.NAMES:
-            fn = getattr(kernels, name)
-            monkeypatch.setattr(kernels, name, getattr(fn, "py_func", fn))
-    return request.param
+    return kernel_loops(kernels)
 
 
 def both_paths(monkeypatch, make, run):

@@ -37,14 +37,10 @@ AC_CASES = [
 ]
 
 
-@pytest.fixture(params=["compiled", "python"])
-def loops(request, monkeypatch):
+@pytest.fixture
+def loops(kernel_loops):
     """Run the kernels compiled (numba, when installed) or as the plain Python loops."""
-    if request.param == "python":
-        for name in kernels_ac.NAMES:
-            fn = getattr(kernels_ac, name)
-            monkeypatch.setattr(kernels_ac, name, getattr(fn, "py_func", fn))
-    return request.param
+    return kernel_loops(kernels_ac)
 
 
 def identical(a, b) -> bool:

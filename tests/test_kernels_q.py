@@ -25,14 +25,10 @@ from lrsel.spec import load_spec
 RNG = np.random.default_rng(1818)
 
 
-@pytest.fixture(params=["compiled", "python"])
-def loops(request, monkeypatch):
-    """Run the kernel compiled (numba, when installed) or as the plain Python loop."""
-    if request.param == "python":
-        for name in kernels_q.NAMES:
-            fn = getattr(kernels_q, name)
-            monkeypatch.setattr(kernels_q, name, getattr(fn, "py_func", fn))
-    return request.param
+@pytest.fixture
+def loops(kernel_loops):
+    """Run the kernel compiled (numba, when installed) or as the plain Python loops."""
+    return kernel_loops(kernels_q)
 
 
 def reference_step(theta, e, a, phi, decay, c):
