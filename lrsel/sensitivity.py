@@ -36,7 +36,7 @@ import numpy as np
 from lrsel.errors import UserError
 from lrsel.records import check_writable, write_json
 
-__all__ = ["Study", "load_studies", "sensitivity_report", "tuning_effort"]
+__all__ = ["Study", "load_studies", "most_sensitive", "sensitivity_report", "tuning_effort"]
 
 
 @dataclass
@@ -242,6 +242,13 @@ def tuning_effort(study: Study) -> dict[str, Any]:
     }
 
 
+def most_sensitive(effort: dict[str, Any]) -> str | None:
+    """The parameter of a ``tuning_effort`` record whose one-at-a-time loss range is the
+    largest (``None`` without one-at-a-time lines)."""
+    oat = effort["one_at_a_time"]
+    return max(oat, key=lambda k: oat[k]["loss_range"]) if oat else None
+
+
 def _plot(studies: list[Study], path: Path) -> None:
     import matplotlib
 
@@ -305,8 +312,7 @@ def _markdown(studies: list[Study], efforts: list[dict]) -> str:
     ranked = sorted(efforts, key=lambda e: -e["share_within_90pct"])
     for e in ranked:
         at = ", ".join(f"{k}={v}" for k, v in e["best"]["values"].items())
-        oat = e["one_at_a_time"]
-        worst = max(oat, key=lambda k: oat[k]["loss_range"]) if oat else None
+        oat, worst = e["one_at_a_time"], most_sensitive(e)
         loss = (
             f"{worst}: {_fmt(oat[worst]['loss_step'])} / {_fmt(oat[worst]['loss_range'])}"
             if worst

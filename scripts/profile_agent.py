@@ -16,6 +16,7 @@ import cProfile  # noqa: E402
 import pstats  # noqa: E402
 
 from lrsel.agents import agent_class  # noqa: E402
+from lrsel.errors import UserError  # noqa: E402
 from lrsel.experiment import RunConfig, run_repetition  # noqa: E402
 from lrsel.spec import load_spec  # noqa: E402
 
@@ -29,8 +30,14 @@ def main() -> None:
     parser.add_argument("--lines", type=int, default=30)
     parser.add_argument("--sort", default="tottime", choices=("tottime", "cumulative"))
     args = parser.parse_args()
+    bad = [o for o in args.overrides if "=" not in o]
+    if bad:
+        parser.error(f"parameters must be key=value, got {' '.join(bad)}")
     overrides = dict(o.split("=", 1) for o in args.overrides)
-    params = agent_class(args.agent).resolve_params(load_spec(args.task), overrides)
+    try:
+        params = agent_class(args.agent).resolve_params(load_spec(args.task), overrides)
+    except UserError as exc:  # unknown task, agent or parameter: one line, exit 2
+        parser.exit(2, f"profile_agent: {exc}\n")
     run_repetition(RunConfig(args.task, args.agent, params, "nominal", 2, 1, seed=0), 0)
     config = RunConfig(args.task, args.agent, params, "nominal", args.trials, 1, seed=0)
     prof = cProfile.Profile()

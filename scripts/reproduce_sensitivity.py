@@ -24,7 +24,7 @@ from pathlib import Path
 
 from lrsel.agents import AGENTS, agent_class
 from lrsel.errors import UserError
-from lrsel.sensitivity import sensitivity_report
+from lrsel.sensitivity import most_sensitive, sensitivity_report
 from lrsel.sweep import Sweep, run_sweep
 
 PEND = "pendulum-swingup"
@@ -87,8 +87,7 @@ def ranking(efforts: list[dict]) -> list[str]:
     ordered = sorted(efforts, key=lambda e: -e["share_within_90pct"])
     parts = []
     for e in ordered:
-        oat = e["one_at_a_time"]
-        worst = max(oat, key=lambda k: oat[k]["loss_range"]) if oat else None
+        oat, worst = e["one_at_a_time"], most_sensitive(e)
         tail = (
             f", largest loss {oat[worst]['loss_range']:.2f} ({SYMBOLS.get(worst, worst)})"
             if worst

@@ -223,7 +223,6 @@ class GaussianActorCritic(Agent):
         phi = self._phi_of(s)
         mu = self.policy.mean_from(phi)
         self._s[:], self._phi, self._mu = s, phi, mu
-        # np.clip's result, by its own two comparisons (a third of the time on tiny arrays)
         self.last_greedy_action = clip(mu, self.low, self.high)
         if self.greedy:
             return self.last_greedy_action
