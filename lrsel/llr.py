@@ -61,7 +61,6 @@ done (stored outputs stay the observed ones).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -267,9 +266,9 @@ class SampleMemory:
         self._dist[n:] = np.inf
 
 
-@dataclass(frozen=True)
 class LlrFit:
-    """Result of one LLR query at input ``x``.
+    """Result of one LLR query at input ``x`` (a plain record: built once or twice per
+    control step, where a frozen dataclass's ``__init__`` costs 3 µs more).
 
     Attributes
     ----------
@@ -289,12 +288,26 @@ class LlrFit:
         redundancy rule (``LocalLinearModel.query(x, residuals=True)``), else ``None``.
     """
 
-    y: np.ndarray
-    beta: np.ndarray
-    blocks: tuple[np.ndarray, ...]
-    indices: np.ndarray
-    status: str
-    residuals: np.ndarray | None
+    __match_args__ = ("y", "beta", "blocks", "indices", "status", "residuals")
+
+    def __init__(
+        self,
+        y: np.ndarray,
+        beta: np.ndarray,
+        blocks: tuple[np.ndarray, ...],
+        indices: np.ndarray,
+        status: str,
+        residuals: np.ndarray | None,
+    ) -> None:
+        self.y = y
+        self.beta = beta
+        self.blocks = blocks
+        self.indices = indices
+        self.status = status
+        self.residuals = residuals
+
+    def __repr__(self) -> str:
+        return f"LlrFit(status={self.status!r}, y={self.y!r}, K={self.indices.size})"
 
 
 class LocalLinearModel:
@@ -493,14 +506,20 @@ class LocalLinearModel:
         """
         return self._add(as_vector(x, self.input_dim, "x"), as_vector(y, self.output_dim, "y"), fit)
 
-    def _add(self, x: np.ndarray, y: np.ndarray, fit: LlrFit | None) -> int:
-        """:meth:`add` on validated inputs (finite float64 ``(n,)`` and ``(m,)``)."""
+    def _add(
+        self, x: np.ndarray, y: np.ndarray, fit: LlrFit | None, y_hat: np.ndarray | None = None
+    ) -> int:
+        """:meth:`add` on validated inputs (finite float64 ``(n,)`` and ``(m,)``).
+
+        ``y_hat``, if given, is the prediction at x that scores the new sample in place of
+        ``fit.y`` (a fit made at a nearby input, whose neighbours and residuals are reused).
+        """
         mem = self.memory
         if mem.replacement == "oldest":
             return mem._store(x, y, 0.0)
         if fit is None or fit.residuals is None:
-            fit = self._fit(x, residuals=True)
-        err = y - fit.y
+            fit, y_hat = self._fit(x, residuals=True), None
+        err = y - (fit.y if y_hat is None else y_hat)
         if fit.indices.size:
             rho = self.redundancy_smoothing
             sq = np.einsum("ij,ij->i", fit.residuals, fit.residuals)

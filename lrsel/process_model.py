@@ -193,10 +193,10 @@ class ProcessModel:
         if self.selection is not None:
             self.selection.observe(x, self.increment(s, s_next))
             fit = None  # K or W may have changed since the fit
+        y_hat = None
         if fit is not None and fit.residuals is not None:
-            y = fit.beta[:, :-1] @ x + fit.beta[:, -1]
-            fit = LlrFit(y, fit.beta, fit.blocks, fit.indices, fit.status, fit.residuals)
-        self.llr._add(x, self.increment(s, s_next), fit)
+            y_hat = fit.beta[:, :-1] @ x + fit.beta[:, -1]
+        self.llr._add(x, self.increment(s, s_next), fit, y_hat)
 
     def local(
         self, s: np.ndarray, a: np.ndarray
