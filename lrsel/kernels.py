@@ -26,13 +26,14 @@ import os
 from importlib.util import find_spec
 
 import numpy as np
+from scipy.linalg import lapack
 
 __all__ = [
     "ENABLED",
     "KernelSet",
     "sq_distances",
     "llr_design",
-    "llr_system",
+    "llr_lstsq",
     "smooth_scores",
     "rbf_exponents",
     "rbf_normalise",
@@ -63,6 +64,13 @@ class KernelSet:
         """Every function registered (the public kernels and their helpers)."""
         self._stubs: dict = {}
         self._compiled: dict = {}
+        self._prepare: list = []
+
+    def prepare(self, hook):
+        """Register ``hook()`` to run once before the first compilation (e.g. to make a
+        native routine known to numba); a decorator."""
+        self._prepare.append(hook)
+        return hook
 
     def __call__(self, fn):
         self.names.append(fn.__name__)
@@ -84,6 +92,8 @@ class KernelSet:
     def _compile_all(self) -> None:
         import numba
 
+        for hook in self._prepare:
+            hook()
         for name, (fn, stub) in self._stubs.items():  # definition order: callees first
             self._compiled[name] = numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
             if self.namespace[name] is stub:
@@ -169,11 +179,54 @@ def llr_design(A, X, idx, x, periodic, periods, scaling):
     _design_rows(A, X, idx, x, periodic, periods, scaling)
 
 
+def dgelsy(A, B, jpvt, rcond, work, ints):
+    """LAPACK ``dgelsy`` on Fortran-ordered ``A`` (M, N) and ``B`` (M, NRHS), in place.
+
+    ``ints`` (int32) is ``[M, N, NRHS, LDA, LDB, RANK, LWORK, INFO]``, ``rcond`` a 1-array,
+    ``work`` of LWORK doubles, ``jpvt`` (N,) int32 zeros; returns the rank (also in
+    ``ints[5]``). Plain Python: SciPy's wrapper of the routine; in compiled kernels the same
+    routine of SciPy's LAPACK called directly (registered by :func:`_native_dgelsy`), so the
+    two give the same bits without the wrapper's 5-10 µs per call.
+    """
+    _, _, _, rank, info = lapack.dgelsy(A, B, jpvt, rcond[0], int(ints[6]), 1, 1)
+    ints[5], ints[7] = rank, info
+    return ints[5]
+
+
+@_jit.prepare
+def _native_dgelsy() -> None:
+    """Make SciPy's ``dgelsy`` a symbol numba links against and :func:`dgelsy` call it in
+    compiled code (a link-time symbol, so compiled kernels stay cacheable)."""
+    import llvmlite.binding as llvm
+    from numba import types
+    from numba.extending import get_cython_function_address, overload
+
+    global _DGELSY
+    address = get_cython_function_address("scipy.linalg.cython_lapack", "dgelsy")
+    llvm.add_symbol("lrsel_dgelsy", address)
+    _DGELSY = types.ExternalFunction("lrsel_dgelsy", types.void(*([types.voidptr] * 13)))
+
+    @overload(dgelsy)
+    def _compiled_dgelsy(A, B, jpvt, rcond, work, ints):
+        def call(A, B, jpvt, rcond, work, ints):
+            _DGELSY(
+                ints[0:1].ctypes, ints[1:2].ctypes, ints[2:3].ctypes, A.ctypes,
+                ints[3:4].ctypes, B.ctypes, ints[4:5].ctypes, jpvt.ctypes, rcond.ctypes,
+                ints[5:6].ctypes, work.ctypes, ints[6:7].ctypes, ints[7:8].ctypes,
+            )  # fmt: skip
+            return ints[5]
+
+        return call
+
+
+_DGELSY = None
+
+
 @_jit
-def llr_system(A, Aw, Yn, Yf, X, Y, idx, x, periodic, periods, scaling):
-    """The least-squares system of an LLR fit: :func:`llr_design` into ``A`` and its copy
-    ``Aw`` (which dgelsy overwrites), and the neighbours' outputs ``Y[idx]`` into ``Yn`` and
-    its copy ``Yf``."""
+def llr_lstsq(A, Aw, Yn, Yf, X, Y, idx, x, periodic, periods, scaling, jpvt, work, ints, rcond):
+    """The least-squares fit of an LLR query: :func:`llr_design` into ``A`` and its copy
+    ``Aw``, the neighbours' outputs ``Y[idx]`` into ``Yn`` and its copy ``Yf``, then
+    :func:`dgelsy` on ``(Aw, Yf)`` (solution in ``Yf[:n + 1]``); returns the rank."""
     _design_rows(A, X, idx, x, periodic, periods, scaling)
     for r in range(idx.shape[0]):
         row = idx[r]
@@ -182,6 +235,9 @@ def llr_system(A, Aw, Yn, Yf, X, Y, idx, x, periodic, periods, scaling):
         for j in range(Y.shape[1]):
             Yn[r, j] = Y[row, j]
             Yf[r, j] = Y[row, j]
+    for j in range(jpvt.shape[0]):
+        jpvt[j] = 0
+    return dgelsy(Aw, Yf, jpvt, rcond, work, ints)
 
 
 @_jit

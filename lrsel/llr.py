@@ -375,14 +375,26 @@ class LocalLinearModel:
         self._scratch: dict[int, tuple[np.ndarray, ...]] = {}
         self._ridge_rows = np.sqrt(self.ridge) * np.eye(n, n + 1)
 
+    def __getstate__(self) -> dict:
+        # the scratch buffers of the fits are no state (and their layout may change)
+        return {k: v for k, v in self.__dict__.items() if k != "_scratch"}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._scratch = {}
+
     # -- fitting -----------------------------------------------------------------------
-    def _gelsy(self, A: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, int]:
-        M, p = A.shape
+    def _lwork_for(self, M: int, p: int, nrhs: int) -> int:
         key = (M, p)
         lw = self._lwork.get(key)
         if lw is None:
-            work, _ = lapack.dgelsy_lwork(M, p, Y.shape[1], self.rcond)
+            work, _ = lapack.dgelsy_lwork(M, p, nrhs, self.rcond)
             lw = self._lwork[key] = max(1, int(work))
+        return lw
+
+    def _gelsy(self, A: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, int]:
+        p = A.shape[1]
+        lw = self._lwork_for(A.shape[0], p, Y.shape[1])
         jpvt = np.zeros(p, dtype=np.int32)
         _, sol, _, rank, info = lapack.dgelsy(A, Y, jpvt, self.rcond, lw, 1, 1)
         if info != 0:  # pragma: no cover - LAPACK argument errors only
@@ -416,15 +428,14 @@ class LocalLinearModel:
             return self._result(self.empty_output.copy(), beta, np.arange(0), "empty", None)
         idx = mem.nearest(x, self.k)
         K = idx.size
-        A, Aw, Yn, Yf = self._system(x, idx, residuals)
         coef = None
         if K >= n + 1:  # plain least squares
-            coef, rank = self._gelsy(Aw, Yf)
+            A, Yn, coef, rank = self._lstsq(x, idx)
             status = "lstsq"
             if rank < n + 1:
                 coef = None
-                if Aw is A:  # dgelsy overwrote it
-                    A = self._design(x, idx)
+        else:
+            A, Yn = self._design(x, idx), mem.Y.take(idx, axis=0)
         if coef is None:  # ridge fallback: append sqrt(ridge) I rows for the slopes
             status = "ridge"
             Ya = np.zeros((K + n, m), order="F")
@@ -438,31 +449,47 @@ class LocalLinearModel:
         resid = Yn - A @ coef if residuals else None
         return self._result(y, beta, idx, status, resid)
 
-    def _system(
-        self, x: np.ndarray, idx: np.ndarray, residuals: bool
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``A`` (:meth:`_design`), ``Aw`` for dgelsy to overwrite, ``Y[idx]`` and its copy.
+    def _lstsq(
+        self, x: np.ndarray, idx: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """``(A, Y[idx], coef, rank)`` of the neighbours' least-squares fit by ``dgelsy``:
+        ``A`` (:meth:`_design`) and ``Y[idx]`` intact, ``coef`` ``(n + 1, m)``.
 
-        ``Aw`` is ``A`` itself when the residuals ``Y[idx] - A coef`` are not needed (NumPy
-        path); the kernel path fills reused scratch buffers in one loop.
+        The kernel path builds the system in reused scratch buffers and calls LAPACK from
+        the same compiled loop (:func:`lrsel.kernels.llr_lstsq`); buffers never leave
+        :meth:`_fit`.
         """
         mem = self.memory
+        p = self.input_dim + 1
         if kernels.ENABLED:
             bufs = self._scratch.get(idx.size) or self._new_scratch(idx.size)
-            kernels.llr_system(*bufs, mem.X, mem.Y, idx, x, mem._periodic, mem.periods, mem.scaling)
-            return bufs
+            A, Aw, Yn, Yf, jpvt, work, ints, rcond = bufs
+            rank = kernels.llr_lstsq(
+                A, Aw, Yn, Yf, mem.X, mem.Y, idx, x, mem._periodic, mem.periods, mem.scaling,
+                jpvt, work, ints, rcond,
+            )  # fmt: skip
+            if ints[7] != 0:  # pragma: no cover - LAPACK argument errors only
+                raise RuntimeError(f"dgelsy failed with info={ints[7]}")
+            return A, Yn, Yf[:p], int(rank)
         A = self._design(x, idx)
         Yn = mem.Y.take(idx, axis=0)
-        return A, (A.copy(order="F") if residuals else A), Yn, Yn.copy(order="F")
+        coef, rank = self._gelsy(A.copy(order="F"), Yn.copy(order="F"))
+        return A, Yn, coef, rank
 
     def _new_scratch(self, K: int) -> tuple[np.ndarray, ...]:
-        """Buffers of the fused fit for K neighbours: A, its copy for dgelsy, Y rows (C, F)."""
+        """Buffers of the compiled fit for K neighbours: A and its copy for dgelsy, Y rows
+        (C and Fortran order), dgelsy's pivots, workspace, integer arguments and rcond."""
         n, m = self.input_dim, self.output_dim
+        lw = self._lwork_for(K, n + 1, m)
         bufs = (
             np.empty((K, n + 1), order="F"),
             np.empty((K, n + 1), order="F"),
             np.empty((K, m)),
             np.empty((K, m), order="F"),
+            np.zeros(n + 1, dtype=np.int32),
+            np.empty(lw),
+            np.array([K, n + 1, m, K, K, 0, lw, 0], dtype=np.int32),
+            np.array([self.rcond]),
         )
         self._scratch[K] = bufs
         return bufs
