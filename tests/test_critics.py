@@ -379,6 +379,11 @@ def test_llr_critic_value_and_gradient_are_the_local_affine_model():
     np.testing.assert_allclose(critic.gradient(s), g, atol=1e-10)  # β_s (eq 6-30)
     v, grad = critic.value_and_gradient(np.stack([s, -s]))
     assert v.shape == (2,) and grad.shape == (2, 2)
+    # the single-state paths (no batch lists) give the batch's numbers exactly
+    assert critic.value(s) == v[0] and critic.value(-s) == v[1]
+    np.testing.assert_array_equal(critic.gradient(s), grad[0])
+    np.testing.assert_array_equal(critic.gradient(np.stack([s, -s])), grad)
+    np.testing.assert_array_equal(critic.value(np.stack([s, -s])), v)
     beta_s, beta_b = critic.query(s).blocks
     np.testing.assert_allclose(beta_s[0], g, atol=1e-10)
 

@@ -178,7 +178,8 @@ class Mlac(PredictedNoisyActing, Agent):
         (eq. 6-18)."""
         mem = self.actor.memory
         slot = self.actor.add(s, a)
-        idx = np.unique(np.append(near, slot))
+        # near holds distinct slots; each row moves independently, so no sorting is needed
+        idx = near if slot in near else np.append(near, slot)
         mem.move_outputs(increment, idx, bounds=(self.low, self.high))
         self.actor_updates += 1
 

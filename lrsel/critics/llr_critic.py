@@ -136,11 +136,15 @@ class LlrCritic(Critic):
 
     def value(self, s: np.ndarray) -> float | np.ndarray:
         S, batched = as_states(s, self.dim, "s")
-        v = np.array([self.model._fit(x).y[0] for x in S])
-        return v if batched else float(v[0])
+        if not batched:
+            return float(self.model._fit(S[0]).y[0])
+        return np.array([self.model._fit(x).y[0] for x in S])
 
     def gradient(self, s: np.ndarray) -> np.ndarray:
-        return self.value_and_gradient(s)[1]
+        S, batched = as_states(s, self.dim, "s")
+        if not batched:  # once per step in VGBP and MLAC: no lists
+            return self.model._fit(S[0]).beta[0, : self.dim].copy()
+        return self.value_and_gradient(S)[1]
 
     def value_and_gradient(self, s: np.ndarray) -> tuple[float | np.ndarray, np.ndarray]:
         S, batched = as_states(s, self.dim, "s")
