@@ -97,8 +97,14 @@ class SampleMemory:
     ----------
     X, Y, score:
         Full buffers ``(N, n)``, ``(N, m)``, ``(N,)``; rows ``[:size]`` hold samples. ``Y`` may
-        be modified in place by owners (the LLR critic updates stored values).
+        be modified in place by owners (the LLR critic updates stored values) through
+        :meth:`move_outputs`.
+    writes:
+        Count of the changes made through the methods (stores, output moves, rescaling,
+        clearing): a fit made at one count holds until the next.
     """
+
+    writes: int = 0  # (a class default for memories saved before it)
 
     def __init__(
         self,
@@ -149,6 +155,7 @@ class SampleMemory:
         w = as_per_dim(scaling, self.input_dim, "scaling")
         if not (w > 0).all():
             raise ValueError(f"scaling: expected positive weights, got {w}")
+        self.writes += 1
         self.scaling = w
         self._period_w = np.where(self._periodic, np.nan_to_num(self.periods), 0.0) * w
         n = self.size
@@ -156,6 +163,7 @@ class SampleMemory:
 
     def clear(self) -> None:
         """Forget every sample."""
+        self.writes += 1
         self.size = 0
         self._next = 0
         self._Xw[:] = 0.0
@@ -176,6 +184,7 @@ class SampleMemory:
 
     def _store(self, x: np.ndarray, y: np.ndarray, score: float) -> int:
         """:meth:`add` on validated inputs."""
+        self.writes += 1
         i = self.slot_for_new()
         self.X[i] = x
         self.Y[i] = y
@@ -203,6 +212,7 @@ class SampleMemory:
         Used by the LLR critic (Δ = α δ, weights = traces, eq 6-17) and the LLR actor of
         MLAC (Δ = α_a ∂ρ/∂a, the K nearest, eq 6-18).
         """
+        self.writes += 1
         inc = np.asarray(increment, dtype=np.float64)
         if indices is None:
             rows = self.Y[: self.size]

@@ -498,3 +498,42 @@ def test_llr_critic_does_not_store_a_state_twice():
         critic.observe(start, -1.0, start + rng.normal(0, 0.3, 2))
     assert critic.model.memory.size == 1  # observe stores s only, and this s only once
     assert critic.value(start) < -1.0  # the one stored value keeps learning (TD targets < 0)
+
+
+@pytest.mark.parametrize("replacement", ["oldest", "redundancy"])
+def test_llr_critic_reuses_its_gradient_fit_only_while_the_memory_is_unchanged(replacement):
+    # VGBP asks ∂V/∂s at s, then updates at s: the update may reuse that fit, but only if
+    # nothing was written in between; two critics fed the same steps, one of them never
+    # reusing (its kept fit dropped before every update), must stay bit-identical
+    def make():
+        return LlrCritic(2, capacity=60, k=6, alpha=0.3, lam=0.5, replacement=replacement)
+
+    reusing, fresh = make(), make()
+    fits = [0, 0]
+    for key, c in enumerate((reusing, fresh)):
+
+        def counted(*args, _inner=c.model._fit, _key=key, **kwargs):
+            fits[_key] += 1
+            return _inner(*args, **kwargs)
+
+        c.model._fit = counted
+    rng = np.random.default_rng(3)
+    s, steps, written = rng.normal(size=2), 120, 0
+    for step in range(steps):
+        s_next = s + rng.normal(0, 0.2, 2)
+        write = step % 7 == 3  # a write between the gradient and the update
+        written += write
+        grads = []
+        for c in (reusing, fresh):
+            grads.append(c.gradient(s))
+            if write:
+                c.model.add(s + 1.0, [0.5])
+            if c is fresh:
+                c._kept = None
+            c.observe(s, -float(s @ s), s_next)
+        assert np.array_equal(*grads)
+        s = s_next
+    assert np.array_equal(reusing.model.memory.Y, fresh.model.memory.Y)
+    assert np.array_equal(reusing.model.memory.X, fresh.model.memory.X)
+    assert np.array_equal(reusing.trace, fresh.trace)
+    assert fits[1] - fits[0] == steps - written  # V(s) of every unwritten step

@@ -35,6 +35,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from lrsel.arrays import same_state
 from lrsel.checks import as_positive, as_scalar, as_states, as_unit, as_vector
 from lrsel.critics.base import Critic, TraceDecay, trace_factor
 from lrsel.llr import LlrFit, LocalLinearModel, Replacement
@@ -142,9 +143,23 @@ class LlrCritic(Critic):
 
     def gradient(self, s: np.ndarray) -> np.ndarray:
         S, batched = as_states(s, self.dim, "s")
-        if not batched:  # once per step in VGBP and MLAC: no lists
-            return self.model._fit(S[0]).beta[0, : self.dim].copy()
+        if not batched:  # once per step in VGBP and MLAC: no lists, and the fit is kept
+            return self._kept_fit(S[0]).beta[0, : self.dim].copy()
         return self.value_and_gradient(S)[1]
+
+    _kept: tuple | None = None  # (state, memory writes, fit); a class default for old pickles
+
+    def _kept_fit(self, s: np.ndarray) -> LlrFit:
+        """The fit at s (validated), reused if the last one kept was made at s with the
+        memory unchanged since (VGBP's ∂V/∂s at s, then its update at s), else made and
+        kept; with residuals under the redundancy rule, which the update needs."""
+        mem = self.model.memory
+        kept = self._kept
+        if kept is not None and kept[1] == mem.writes and same_state(kept[0], s):
+            return kept[2]
+        fit = self.model._fit(s, residuals=mem.replacement == "redundancy")
+        self._kept = (s.copy(), mem.writes, fit)
+        return fit
 
     def value_and_gradient(self, s: np.ndarray) -> tuple[float | np.ndarray, np.ndarray]:
         S, batched = as_states(s, self.dim, "s")
@@ -158,7 +173,7 @@ class LlrCritic(Critic):
         s_next = as_vector(s_next, self.dim, "s_next")
         r = as_scalar(r, "r")
         model, mem = self.model, self.model.memory
-        fit = model._fit(s, residuals=mem.replacement == "redundancy")
+        fit = self._kept_fit(s)
         v = float(fit.y[0])
         v_next = 0.0 if terminal else float(model._fit(s_next).y[0])
         target = r + self.gamma * v_next
