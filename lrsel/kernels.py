@@ -9,7 +9,9 @@ Bit-for-bit rule: every reduction whose order NumPy or BLAS chooses (matrix prod
 products, ``sum``, ``einsum``) and NumPy's vectorised ``exp`` (which differs from libm's in
 the last bit for about 5 % of arguments) stay the same NumPy/BLAS calls on both paths; the
 kernels only perform the IEEE operations the NumPy code performs, in the same order, and
-numba does not contract ``a * b + c`` into a fused multiply-add without ``fastmath``. So
+numba does not contract ``a * b + c`` into a fused multiply-add without ``fastmath``. One
+LAPACK routine, ``dgelsy`` of the LLR fits, is called from compiled code, but it is SciPy's
+own (:func:`dgelsy`), the one the NumPy path calls through SciPy's wrapper. So
 results are identical with and without numba (``tests/test_kernels.py`` checks every kernel
 against its NumPy reference bit for bit), and learning curves do not depend on whether the
 optional ``fast`` extra is installed.
