@@ -33,7 +33,7 @@ from scipy.linalg import lapack
 __all__ = [
     "ENABLED",
     "KernelSet",
-    "sq_distances",
+    "add_sq_dist",
     "llr_design",
     "llr_lstsq",
     "smooth_scores",
@@ -116,42 +116,37 @@ def _nearer_wrap(d, period):
 
 
 @_jit
-def sq_distances(dist, Xw, xw, period_w, size):
-    """Squared scaled distances ``‖W (x_i - x)‖²`` of the ``size`` stored inputs, +inf beyond.
+def add_sq_dist(dist, sqn, Xw, xw, cols, period_w, size):
+    """``dist += sqn``, then the wrapped squared differences of the periodic columns.
 
-    ``Xw`` (N, n) holds the scaled inputs, ``xw`` the scaled query, ``period_w`` the scaled
-    periods (0 on linear inputs). Column by column, as the NumPy path: ``d = Xw_ij - xw_j``,
-    on a periodic column ``d = |d| mod P`` and ``min(d, P - d)``, then ``dist_i += d²``
+    ``dist`` (N,) holds ``-2 (W x_i)·(W x)`` over the linear inputs (a BLAS gemv); ``Xw``
+    (N, n) the scaled inputs, ``xw`` the scaled query, ``cols`` the periodic columns with
+    scaled periods ``period_w``. Per column, over the ``size`` filled slots (the others
+    hold +inf): ``d = |Xw_ij - xw_j| mod P``, ``min(d, P - d)²``
     (:meth:`lrsel.llr.SampleMemory.nearest`). ``fmod`` is ``d`` itself for ``0 <= d < P``,
-    so a column takes it only when some ``d >= P`` (a call in the loop keeps it scalar, 8×
-    slower).
+    so a column takes it only when some ``d >= P``: a call inside the loop keeps the loop
+    scalar, 8× slower.
     """
-    for i in range(size):
-        dist[i] = 0.0
-    for j in range(xw.shape[0]):
-        c = xw[j]
+    for i in range(dist.shape[0]):
+        dist[i] += sqn[i]
+    for c in range(cols.shape[0]):
+        j = cols[c]
         period = period_w[j]
-        if period > 0.0:
-            wide = False
+        q = xw[j]
+        wide = False
+        for i in range(size):
+            wide |= abs(Xw[i, j] - q) >= period
+        if wide:
             for i in range(size):
-                wide |= abs(Xw[i, j] - c) >= period
-            if wide:
-                for i in range(size):
-                    d = abs(Xw[i, j] - c)
-                    if d >= period:
-                        d = np.fmod(d, period)
-                    d = _nearer_wrap(d, period)
-                    dist[i] += d * d
-            else:
-                for i in range(size):
-                    d = _nearer_wrap(abs(Xw[i, j] - c), period)
-                    dist[i] += d * d
+                d = abs(Xw[i, j] - q)
+                if d >= period:
+                    d = np.fmod(d, period)
+                d = _nearer_wrap(d, period)
+                dist[i] += d * d
         else:
             for i in range(size):
-                d = Xw[i, j] - c
+                d = _nearer_wrap(abs(Xw[i, j] - q), period)
                 dist[i] += d * d
-    for i in range(size, dist.shape[0]):
-        dist[i] = np.inf
 
 
 @_jit

@@ -30,10 +30,10 @@ reported in :attr:`LlrFit.status`:
 
 Fewer stored samples than K: all stored samples are used.
 
-Speed: with numba installed the search's distances, the regression matrices and the score
-update run as fused loops (:mod:`lrsel.kernels`), identical bit for bit to the NumPy code;
-the neighbour selection (``argpartition``) and every product stay NumPy/LAPACK. The search
-covers the filled part of the memory only.
+Speed: with numba installed the search's periodic distances, the regression matrices and
+the score update run as fused loops (:mod:`lrsel.kernels`), identical bit for bit to the
+NumPy code, and the least-squares fit calls LAPACK from the same compiled loop; the
+neighbour selection (``argpartition``) and every product stay NumPy/BLAS.
 
 Memory replacement (the thesis leaves memory management out of scope, section 6-5-1; its
 LLR was Grondman's ``LocLinReg``). Two documented rules:
@@ -52,8 +52,8 @@ LLR was Grondman's ``LocLinReg``). Two documented rules:
   such as the stored values of the LLR critic, which the policy keeps changing.
 
 Deviation from Grondman's code: distances are Euclidean in the scaled inputs (his code used
-the 1-norm), computed directly as ``Σ_j (W_j (x_ij - x_j))²`` in one pass per input column
-(no ``‖X‖² - 2 X q`` expansion, whose cancellation loses the distances of near neighbours),
+the 1-norm) because the squared Euclidean distance vectorises as ``‖X‖² - 2 X q`` with
+cached norms — the measured fastest neighbour search (see ``scripts/bench_blocks.py``) —
 and his step that overwrites neighbours' outputs with the model output on insertion is not
 done (stored outputs stay the observed ones).
 """
@@ -139,9 +139,13 @@ class SampleMemory:
         self.X = np.zeros((N, n))
         self.Y = np.zeros((N, self.output_dim))
         self.score = np.zeros(N)
-        self._Xw = np.zeros((N, n), order="F")  # scaled inputs, a contiguous column each
+        self._Xw = np.zeros((N, n), order="F")  # scaled inputs, column-major for a fast gemv
+        self._sqn = np.full(N, np.inf)  # |W x_i|², +inf on empty slots so they are never picked
         self._dist = np.empty(N)
-        self._periodic_cols = np.flatnonzero(self._periodic).tolist()
+        self._lin_idx = np.flatnonzero(~self._periodic)
+        self._neg2 = np.where(self._periodic, 0.0, -2.0)
+        self._cols = np.flatnonzero(self._periodic)
+        self._periodic_cols = self._cols.tolist()
         self._col, self._col2 = np.empty(N), np.empty(N)
         self.size = 0
         self._next = 0  # ring pointer of the "oldest" rule
@@ -160,12 +164,15 @@ class SampleMemory:
         self._period_w = np.where(self._periodic, np.nan_to_num(self.periods), 0.0) * w
         n = self.size
         self._Xw[:n] = self.X[:n] * w
+        lin = self._Xw[:n][:, self._lin_idx]
+        self._sqn[:n] = np.einsum("ij,ij->i", lin, lin)
 
     def clear(self) -> None:
         """Forget every sample."""
         self.writes += 1
         self.size = 0
         self._next = 0
+        self._sqn[:] = np.inf
         self._Xw[:] = 0.0
 
     def slot_for_new(self) -> int:
@@ -189,7 +196,10 @@ class SampleMemory:
         self.X[i] = x
         self.Y[i] = y
         self.score[i] = score
-        self._Xw[i] = x * self.scaling
+        xw = x * self.scaling
+        self._Xw[i] = xw
+        xw_lin = xw.take(self._lin_idx) if self.any_periodic else xw
+        self._sqn[i] = xw_lin @ xw_lin  # periodic inputs are handled apart in nearest()
         if self.size < self.capacity:
             self.size += 1
         self._next = (i + 1) % self.capacity
@@ -241,39 +251,38 @@ class SampleMemory:
     def nearest(self, x: np.ndarray, k: int) -> np.ndarray:
         """Indices of the ``min(k, size)`` stored inputs nearest to ``x`` (unordered).
 
-        The squared distances ``‖W (x_i - x)‖²`` of the stored samples (periodic inputs
-        wrapped), +inf on empty slots, then ``argpartition``.
+        Vectorised over the memory: ``‖W x_i‖² - 2 (W x_i)·(W x)`` with cached norms and
+        ``argpartition``. Periodic inputs are left out of that product and add their wrapped
+        squared differences column by column (over the filled slots; the empty ones are +inf).
         """
         kk = min(k, self.size)
         if kk == self.size:
             return np.arange(kk)
+        dist = self._dist
         xw = x * self.scaling
-        if kernels.ENABLED:
-            kernels.sq_distances(self._dist, self._Xw, xw, self._period_w, self.size)
+        # -2 W x with 0 for the periodic inputs (their sign of zero cannot change dist)
+        np.dot(self._Xw, xw * self._neg2, out=dist)
+        if not self.any_periodic:
+            dist += self._sqn
+        elif kernels.ENABLED:
+            kernels.add_sq_dist(
+                dist, self._sqn, self._Xw, xw, self._cols, self._period_w, self.size
+            )
         else:
-            self._sq_distances(xw)
-        return np.argpartition(self._dist, kk - 1)[:kk]
-
-    def _sq_distances(self, xw: np.ndarray) -> None:
-        """NumPy path of :meth:`nearest`'s distances: one pass per input column (the
-        reference of :func:`lrsel.kernels.sq_distances`, the same operations in the same
-        order). A periodic difference is ``|d| mod P`` (``fmod`` only when some ``|d| >= P``,
-        else it is ``|d|`` itself), then ``min(d, P - d)``."""
-        n = self.size
-        dist, d, scratch = self._dist[:n], self._col[:n], self._col2[:n]
-        dist[:] = 0.0
-        for j in range(self.input_dim):
-            np.subtract(self._Xw[:n, j], xw[j], out=d)
-            period = self._period_w[j]
-            if period > 0.0:
+            dist += self._sqn
+            n = self.size
+            d, scratch, filled = self._col[:n], self._col2[:n], dist[:n]
+            for j in self._periodic_cols:
+                period = self._period_w[j]
+                np.subtract(self._Xw[:n, j], xw[j], out=d)
                 np.abs(d, out=d)
-                if d.max() >= period:
+                if d.max() >= period:  # else fmod(d, P) is d itself (and costs 40 ns each)
                     np.fmod(d, period, out=d)
                 np.subtract(period, d, out=scratch)
                 np.minimum(d, scratch, out=d)
-            d *= d
-            dist += d
-        self._dist[n:] = np.inf
+                d *= d
+                filled += d
+        return np.argpartition(dist, kk - 1)[:kk]
 
 
 class LlrFit:
