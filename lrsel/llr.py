@@ -67,6 +67,7 @@ import numpy as np
 from scipy.linalg import lapack
 
 from lrsel import kernels
+from lrsel.arrays import clip
 from lrsel.checks import as_int, as_per_dim, as_positive, as_states, as_unit, as_vector
 
 __all__ = ["SampleMemory", "LocalLinearModel", "LlrFit"]
@@ -233,19 +234,20 @@ class SampleMemory:
                 else:
                     col += inc * weights
                 if bounds is not None:
-                    np.clip(col, *bounds, out=col)
+                    clip(col, *bounds, out=col)
                 return
             rows += inc if weights is None else np.multiply.outer(weights, inc)
             if bounds is not None:
-                np.clip(rows, *bounds, out=rows)
+                clip(rows, *bounds, out=rows)
             return
         idx = np.asarray(indices, dtype=np.intp)
         if idx.size and (idx.min() < 0 or idx.max() >= self.size):
             raise ValueError(f"indices: expected stored slots in [0, {self.size}), got {idx}")
-        step = np.broadcast_to(inc, (self.output_dim,))
+        m = self.output_dim
+        step = inc if inc.shape == (m,) else np.broadcast_to(inc, (m,))
         new = self.Y[idx] + (step if weights is None else np.multiply.outer(weights, step))
         if bounds is not None:
-            np.clip(new, *bounds, out=new)
+            clip(new, *bounds, out=new)
         self.Y[idx] = new
 
     def nearest(self, x: np.ndarray, k: int) -> np.ndarray:
