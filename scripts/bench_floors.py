@@ -1,0 +1,163 @@
+"""The per-step floor of an agent: the operations that decide its results' bits, beside the env.
+
+    python scripts/bench_floors.py [--agents vgbp-lstd,mlac] [--trials 20]
+
+A bit-identical speed-up can remove Python and NumPy overhead, but not the operations whose
+rounding the learning curves depend on and which are already single calls into compiled
+libraries: the neighbour selection of every LLR fit (NumPy ``argpartition``, whose order
+sets the rows of the fit), the fit itself (LAPACK ``dgelsy``), the distance product over the
+memory (BLAS ``gemv``) and the LU factorisations of the LSTD matrices (LAPACK ``getrf``).
+For each agent on each task this counts those calls per control step in one repetition
+(seed 0, after a warm-up), times one call of each with the same shapes, and prints their
+sum per step, the zero agent's step (the environment alone) and the ratio the agent could
+reach if everything else cost nothing: ``env / (env + floor)``. Everything else the agent
+does (RBF features, NumPy's exp, small products) is left out, so the real ceiling is lower.
+CPU time, one thread.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import time  # noqa: E402
+from collections import Counter  # noqa: E402
+
+import numpy as np  # noqa: E402
+import scipy.linalg  # noqa: E402
+from scipy.linalg import lapack  # noqa: E402
+
+from lrsel import kernels  # noqa: E402
+from lrsel.agents import agent_class  # noqa: E402
+from lrsel.experiment import RunConfig, repetition  # noqa: E402
+from lrsel.llr import LocalLinearModel  # noqa: E402
+from lrsel.spec import load_spec  # noqa: E402
+
+TASKS = ("pendulum-swingup", "arm-regulator")
+DEFAULT_AGENTS = ("vgbp-lstd", "vgbp-td", "vgbp-llr", "mlac", "vac-lstd", "nac-lstd", "sac")
+
+
+def count_calls(task: str, agent: str, trials: int) -> tuple[Counter, int, float]:
+    """(calls by signature, control steps, CPU s) of one repetition of ``agent``."""
+    calls: Counter = Counter()
+    fit, lu_factor, getrf = LocalLinearModel._fit, scipy.linalg.lu_factor, lapack.dgetrf
+
+    def counted_fit(self, x, residuals=False):
+        mem = self.memory
+        k = min(self.k, mem.size)
+        if 0 < k < mem.size:
+            calls["argpartition", mem.capacity, k] += 1
+            calls["gemv", mem.capacity, mem.input_dim] += 1
+        if k >= mem.input_dim + 1:
+            calls["dgelsy", k, mem.input_dim + 1, mem.output_dim] += 1
+        return fit(self, x, residuals)
+
+    def counted_lu(a, *args, **kwargs):
+        calls["getrf", a.shape[0]] += 1
+        return lu_factor(a, *args, **kwargs)
+
+    def counted_getrf(a, *args, **kwargs):
+        calls["getrf", a.shape[0]] += 1
+        return getrf(a, *args, **kwargs)
+
+    params = agent_class(agent).resolve_params(load_spec(task))
+    config = RunConfig(task, agent, params, trials=trials, seed=0)
+    LocalLinearModel._fit = counted_fit
+    scipy.linalg.lu_factor, lapack.dgetrf = counted_lu, counted_getrf
+    try:
+        t0 = time.process_time()
+        rows = repetition(config, 0).rows
+        cpu = time.process_time() - t0
+    finally:
+        LocalLinearModel._fit = fit
+        scipy.linalg.lu_factor, lapack.dgetrf = lu_factor, getrf
+    return calls, sum(int(r[3]) for r in rows), cpu
+
+
+def _compiled_dgelsy():
+    """``kernels.dgelsy`` as the compiled fits call it (SciPy's wrapper without numba)."""
+    if not kernels.ENABLED:
+        return kernels.dgelsy
+    import numba
+
+    return numba.njit(
+        lambda A, B, jpvt, rcond, work, ints: kernels.dgelsy(A, B, jpvt, rcond, work, ints)
+    )
+
+
+def per_call(fn, number: int = 300) -> float:
+    """Best of 5 rounds, CPU seconds per call."""
+    fn()
+    best = np.inf
+    for _ in range(5):
+        t0 = time.process_time()
+        for _ in range(number):
+            fn()
+        best = min(best, (time.process_time() - t0) / number)
+    return best
+
+
+def cost(signature: tuple, rng: np.random.Generator) -> float:
+    """CPU seconds of one call with this signature, on random data of its shapes."""
+    kind, *shape = signature
+    if kind == "argpartition":
+        n, k = shape
+        d = rng.random(n)
+        return per_call(lambda: np.argpartition(d, k - 1))
+    if kind == "gemv":
+        n, p = shape
+        X, v, out = np.asfortranarray(rng.random((n, p))), rng.random(p), np.empty(n)
+        return per_call(lambda: np.dot(X, v, out=out))
+    if kind == "dgelsy":
+        k, p, m = shape
+        A, Y = np.asfortranarray(rng.random((k, p))), np.asfortranarray(rng.random((k, m)))
+        lw = int(lapack.dgelsy_lwork(k, p, m, 1e-10)[0])
+        jpvt, work, rcond = np.zeros(p, dtype=np.int32), np.empty(lw), np.array([1e-10])
+        ints = np.array([k, p, m, k, k, 0, lw, 0], dtype=np.int32)
+        Aw, Yw = np.empty_like(A, order="F"), np.empty_like(Y, order="F")
+        solve = _compiled_dgelsy()
+
+        def call():  # on fresh copies, as the fits do
+            Aw[:], Yw[:], jpvt[:] = A, Y, 0
+            solve(Aw, Yw, jpvt, rcond, work, ints)
+
+        return per_call(call)
+    (n,) = shape
+    A = np.asfortranarray(rng.random((n, n)) + n * np.eye(n))
+    return per_call(lambda: lapack.dgetrf(A), number=max(3, 3000 // n))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--agents", default=",".join(DEFAULT_AGENTS))
+    parser.add_argument("--trials", type=int, default=20)
+    args = parser.parse_args()
+    rng = np.random.default_rng(0)
+    costs: dict[tuple, float] = {}
+    print(f"{'task':<18} {'agent':<10} {'agent+env':>10} {'env':>7} {'floor':>7} "
+          f"{'ratio now':>9} {'ceiling':>8}  floor by operation (µs per step)")  # fmt: skip
+    for task in TASKS:
+        count_calls(task, "zero", 2)  # warm-up: compiled kernels, caches
+        _, steps, cpu = count_calls(task, "zero", args.trials)
+        env = cpu / steps
+        for agent in args.agents.split(","):
+            count_calls(task, agent, 2)
+            calls, steps, cpu = count_calls(task, agent, args.trials)
+            parts: Counter = Counter()
+            for sig, n in calls.items():
+                if sig not in costs:
+                    costs[sig] = cost(sig, rng)
+                parts[sig[0]] += n * costs[sig] / steps
+            floor = sum(parts.values())
+            detail = ", ".join(f"{k} {v * 1e6:.0f}" for k, v in parts.most_common())
+            print(
+                f"{task:<18} {agent:<10} {cpu / steps * 1e6:>8.0f}µs {env * 1e6:>5.0f}µs "
+                f"{floor * 1e6:>5.0f}µs {env / (cpu / steps):>9.2f} {env / (env + floor):>8.2f}"
+                f"  {detail}"
+            )
+
+
+if __name__ == "__main__":
+    main()
