@@ -56,6 +56,15 @@ def _finite(arr: np.ndarray, name: str) -> np.ndarray:
 
 def as_vector(x: object, dim: int, name: str) -> np.ndarray:
     """Return ``x`` as a finite float64 array of shape ``(dim,)`` (no copy if already one)."""
+    # fast path, the per-step case: a small finite float64 vector, tested inline as _finite
+    if (
+        type(x) is np.ndarray  # noqa: E721 - exact type, as _to_f64
+        and x.dtype == _F64
+        and x.shape == (dim,)
+        and dim <= _SMALL
+        and math.isfinite(sum(x.tolist()))
+    ):
+        return x
     arr = _to_f64(x, name)
     if arr.shape != (dim,):
         raise ValueError(f"{name}: expected shape ({dim},), got shape {arr.shape}")

@@ -36,8 +36,9 @@ __all__ = [
     "smooth_scores",
     "rbf_exponents",
     "rbf_normalise",
+    "rbf_phi",
     "rbf_outer",
-    "lstd_record",
+    "lstd_step",
 ]
 
 ENABLED: bool = os.environ.get("LRSEL_NUMBA", "1") != "0" and find_spec("numba") is not None
@@ -175,49 +176,96 @@ def smooth_scores(score, idx, sq, rho):
 
 # -- separable RBF grid (lrsel.features.rbf) -------------------------------------------------
 @_jit
-def rbf_exponents(D, Q, S, cpad, periodic, period, half_inv_var, pad):
+def rbf_exponents(D, Q, S, C, P):
     """Displacements ``D = s_j - c_jk`` (periodic wrapped) and exponents ``Q = -(D² h + pad)``.
 
-    Shapes ``(B, d, cmax)``; ``pad`` is 0 on real centres and +inf on padding slots, so
-    their exponential is 0 (:meth:`lrsel.features.rbf.RbfGrid._profiles`).
+    Shapes ``(B, d, cmax)``. ``C`` (2, d, cmax) holds the padded centres ``C[0]`` and ``pad``
+    ``C[1]`` (0 on real centres, +inf on padding slots, so their exponential is 0); ``P``
+    (4, d) the per-dimension constants: periodic flag (1.0 or 0.0), period, ``h = 1/(2b)``
+    and ``1/b`` (:meth:`lrsel.features.rbf.RbfGrid._profiles`).
     """
     B, d, cmax = D.shape
     for b in range(B):
         for j in range(d):
             s = S[b, j]
-            p = period[j]
+            periodic = P[0, j] != 0.0
+            p = P[1, j]
             h = 0.5 * p
-            w = half_inv_var[j]
+            w = P[2, j]
             for k in range(cmax):
-                z = s - cpad[j, k]
-                if periodic[j]:
+                z = s - C[0, j, k]
+                if periodic:
                     z = (z + h) % p - h
                 D[b, j, k] = z
                 q = z * z
                 q = q * w
-                q = q + pad[j, k]
+                q = q + C[1, j, k]
                 Q[b, j, k] = -q
 
 
 @_jit
-def rbf_normalise(E, tot, D, inv_var):
-    """``E /= tot`` (the normalised 1-D profiles) and ``D *= 1/b`` (u = (s - c) / b)."""
+def _tiny(tot, tiny):
+    """Whether some 1-D normaliser in ``tot`` (B, d) is below ``tiny`` (``min(tot) < tiny``)."""
+    for b in range(tot.shape[0]):
+        for j in range(tot.shape[1]):
+            if tot[b, j] < tiny:
+                return True
+    return False
+
+
+@_jit
+def rbf_normalise(E, tot, D, P, tiny):
+    """``E /= tot`` (the normalised 1-D profiles) and ``D *= 1/b`` (u = (s - c) / b), unless
+    some normaliser is below ``tiny``: then nothing is written and False is returned (the
+    caller recomputes E with shifted exponents). ``P`` as in :func:`rbf_exponents`."""
+    if _tiny(tot, tiny):
+        return False
     B, d, cmax = E.shape
     for b in range(B):
         for j in range(d):
             t = tot[b, j]
-            v = inv_var[j]
+            v = P[3, j]
             for k in range(cmax):
                 E[b, j, k] = E[b, j, k] / t
                 D[b, j, k] = D[b, j, k] * v
+    return True
 
 
 @_jit
-def rbf_outer(phi, jac, F, U, ubar, index, derivative):
+def _outer_phi(phi, F, index):
+    """φ_i = Π_j F[j, i_j] (left to right) for the multi-indices ``index`` (n, d)."""
+    B = F.shape[0]
+    n, d = index.shape
+    for b in range(B):
+        for i in range(n):
+            v = F[b, 0, index[i, 0]]
+            for j in range(1, d):
+                v = v * F[b, j, index[i, j]]
+            phi[b, i] = v
+
+
+@_jit
+def rbf_phi(phi, E, tot, index, tiny):
+    """φ alone: ``E /= tot``, then φ_i = Π_j E[j, i_j] (left to right) into ``phi`` (B, n);
+    False (nothing written) if some normaliser is below ``tiny``, as :func:`rbf_normalise`
+    (:meth:`lrsel.features.base.TensorGrid.outer`, ``RbfGrid._phi``)."""
+    if _tiny(tot, tiny):
+        return False
+    B, d, cmax = E.shape
+    for b in range(B):
+        for j in range(d):
+            t = tot[b, j]
+            for k in range(cmax):
+                E[b, j, k] = E[b, j, k] / t
+    _outer_phi(phi, E, index)
+    return True
+
+
+@_jit
+def rbf_outer(phi, jac, F, U, ubar, index):
     """φ_i = Π_j F[j, i_j] (left to right) and ∂φ_i/∂s_j = (ubar_j - U[j, i_j]) φ_i.
 
-    ``index`` (n, d) holds the multi-indices of the features; with ``derivative`` False
-    only φ is written (:meth:`lrsel.features.base.TensorGrid.outer`, ``RbfGrid._phi_jac``).
+    ``index`` (n, d) holds the multi-indices of the features (``RbfGrid._phi_jac``).
     """
     B = F.shape[0]
     n, d = index.shape
@@ -227,16 +275,39 @@ def rbf_outer(phi, jac, F, U, ubar, index, derivative):
             for j in range(1, d):
                 v = v * F[b, j, index[i, j]]
             phi[b, i] = v
-            if derivative:
-                for j in range(d):
-                    jac[b, i, j] = (ubar[b, j] - U[b, j, index[i, j]]) * v
+            for j in range(d):
+                jac[b, i, j] = (ubar[b, j] - U[b, j, index[i, j]]) * v
 
 
 # -- LSTD (lrsel.critics.lstd) --------------------------------------------------------------
 @_jit
 def lstd_record(E_row, U_row, b, e, u, r):
-    """Buffer the rank-one factors (``E_row = e``, ``U_row = u``) and ``b += r e``."""
+    """Buffer the rank-one factors (``E_row = e``, ``U_row = u``) and ``b += r e``
+    (:meth:`lrsel.critics.lstd.LstdSystem.record`, for critics that form e and u themselves,
+    e.g. LSTD-Q; not in ``__all__``, since the VGBP agents' LSTD goes through
+    :func:`lstd_step`)."""
     for i in range(e.shape[0]):
         E_row[i] = e[i]
         U_row[i] = u[i]
         b[i] = b[i] + r * e[i]
+
+
+@_jit
+def lstd_step(E, U, m, b, e, u, phi, phi_next, decay, gamma, r, terminal):
+    """One LSTD(λ) step's elementwise work (:meth:`lrsel.critics.lstd.LstdCritic._update`):
+    ``e ← decay e + φ``; ``u = φ`` if ``terminal`` else ``u = (-γ) φ' + φ``; the rank-one
+    factors into row ``m`` of the buffers (``E[m] = e``, ``U[m] = u``) and ``b += r e``."""
+    ng = -gamma
+    for i in range(e.shape[0]):
+        x = e[i] * decay
+        x = x + phi[i]
+        e[i] = x
+        if terminal:
+            y = phi[i]
+        else:
+            y = phi_next[i] * ng
+            y = y + phi[i]
+        u[i] = y
+        E[m, i] = x
+        U[m, i] = y
+        b[i] = b[i] + r * x

@@ -30,7 +30,6 @@ from typing import Literal
 
 import numpy as np
 
-from lrsel.arrays import same_state
 from lrsel.checks import as_scalar, as_states, as_unit, as_vector
 from lrsel.features.base import Features, SeparableGrid, grid_states
 
@@ -103,15 +102,21 @@ class LinearValue:
         self.dim = features.dim
         self.n_features = features.n_features
         self.cache_jacobian = bool(cache_jacobian)
-        self._memo_state = np.full(self.dim, np.nan)  # NaN never equals a state: empty
         self._memo_phi = np.zeros(self.n_features)
         self._memo_jac: np.ndarray | None = None
 
     theta: np.ndarray
 
     # -- the cache ---------------------------------------------------------------------
+    _memo_key: list[float] | None = None
+    """The cached state's entries as a list (``s.tolist()``), ``None`` while empty (and in
+    critics pickled before the key existed, which then miss the cache once)."""
+
     def _cached(self, s: np.ndarray) -> bool:
-        return same_state(self._memo_state, s)
+        """Whether ``s`` is an array holding the cached state's numbers (the comparison of
+        :func:`lrsel.arrays.same_state`: elementwise ``==``, so NaN equals nothing). A hit
+        needs no validation: ``s`` equals a state that was validated when it was cached."""
+        return type(s) is np.ndarray and s.tolist() == self._memo_key
 
     def cached_features(self, s: np.ndarray) -> np.ndarray | None:
         """φ(s) if s ``(dim,)`` is the state whose features were evaluated last (s' of the
@@ -128,7 +133,7 @@ class LinearValue:
         else:
             phi = self.features._phi(S)
             self._memo_jac = None
-        self._memo_state[:] = s
+        self._memo_key = s.tolist()
         self._memo_phi = phi[0]
         return self._memo_phi
 
@@ -137,15 +142,21 @@ class LinearValue:
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """φ(s) (from the cache if s is the last s') and φ(s'), which is cached; with
         ``terminal`` φ(s') is not needed (``None``) and the cache is left alone."""
-        s = as_vector(s, self.dim, "s")
-        s_next = as_vector(s_next, self.dim, "s_next")
-        phi = self._memo_phi if self._cached(s) else self.features._phi(s.reshape(1, -1))[0]
+        if self._cached(s):  # s' of the last transition: validated then
+            phi = self._memo_phi
+            s_next = as_vector(s_next, self.dim, "s_next")
+        else:
+            s = as_vector(s, self.dim, "s")
+            s_next = as_vector(s_next, self.dim, "s_next")
+            phi = self.features._phi(s.reshape(1, -1))[0]
         if terminal:
             return phi, None
         return phi, self._remember(s_next)
 
     # -- queries (they read the cache, never write it) ---------------------------------
     def value(self, s: np.ndarray) -> float | np.ndarray:
+        if self._cached(s):
+            return float(self._memo_phi @ self.theta)
         S, batched = as_states(s, self.dim, "s")
         if not batched and self._cached(S[0]):
             return float(self._memo_phi @ self.theta)
@@ -153,6 +164,8 @@ class LinearValue:
         return v if batched else float(v[0])
 
     def gradient(self, s: np.ndarray) -> np.ndarray:
+        if self._memo_jac is not None and self._cached(s):  # e.g. VGBP acting in s'
+            return self._memo_jac.T @ self.theta
         S, batched = as_states(s, self.dim, "s")
         if batched:
             return self.value_and_gradient(S)[1]

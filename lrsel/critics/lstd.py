@@ -121,7 +121,40 @@ class LstdSystem:
 
         ``r - uᵀθ = r + γV(s') - V(s)`` with the θ before this step.
         """
-        delta = self._buffer(e, u, r)
+        return self._recorded(e, u, self._buffer(e, u, r))
+
+    def step(
+        self,
+        e: np.ndarray,
+        u: np.ndarray,
+        phi: np.ndarray,
+        phi_next: np.ndarray,
+        decay: float,
+        gamma: float,
+        r: float,
+        terminal: bool,
+    ) -> float:
+        """One LSTD(λ) transition on validated features (:meth:`LstdCritic._update`): the
+        trace ``e ← decay e + φ`` and ``u = φ - γφ'`` (``φ`` if ``terminal``) in place, then
+        :meth:`record`; with the kernels one fused loop for all the elementwise work."""
+        if not kernels.ENABLED:
+            e *= decay
+            e += phi
+            if terminal:
+                u[:] = phi
+            else:
+                np.multiply(phi_next, -gamma, out=u)
+                u += phi
+            return self.record(e, u, r)
+        m = self._m
+        kernels.lstd_step(self._E, self._U, m, self.b, e, u, phi, phi_next, decay, gamma, r,
+                          terminal)  # fmt: skip
+        self._m = m + 1
+        return self._recorded(e, u, r - float(u @ self.theta))
+
+    def _recorded(self, e: np.ndarray, u: np.ndarray, delta: float) -> float:
+        """The rest of :meth:`record` once the step is buffered: flush a full buffer, drop
+        the LU factors, and (per-step mode) the Sherman–Morrison update; returns δ."""
         if self._m == self.buffer_rows:
             self.flush()
         self._lu = None
@@ -395,12 +428,6 @@ class LstdCritic(LstdStatistics, LinearCritic):
         return self.system.b
 
     def _update(self, phi: np.ndarray, r: float, phi_next: np.ndarray, terminal: bool) -> float:
-        e, u = self.trace, self._u
-        e *= self._decay
-        e += phi
-        if terminal:
-            u[:] = phi
-        else:
-            np.multiply(phi_next, -self.gamma, out=u)
-            u += phi
-        return self.system.record(e, u, r)
+        return self.system.step(
+            self.trace, self._u, phi, phi_next, self._decay, self.gamma, r, terminal
+        )

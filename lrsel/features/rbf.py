@@ -36,6 +36,12 @@ __all__ = ["RbfGrid"]
 
 _TINY = 1e-280  # below this 1-D normaliser the profile is recomputed with shifted exponents
 
+_exp, _add_reduce = np.exp, np.add.reduce  # ``E.sum(axis=2)`` is ``np.add.reduce(E, 2)``
+try:  # what ``np.einsum`` calls (``optimize=False``), without its dispatch layer
+    from numpy._core.multiarray import c_einsum as _einsum
+except ImportError:  # pragma: no cover - other NumPy layouts
+    _einsum = np.einsum
+
 
 class RbfGrid(SeparableGrid):
     """Normalised Gaussian RBF grid.
@@ -75,7 +81,6 @@ class RbfGrid(SeparableGrid):
         self._half_inv_var = (0.5 / self.variance)[:, None]  # (d, 1)
         self._inv_var = (1.0 / self.variance)[:, None]
         self._hiv, self._iv = self._half_inv_var[:, 0].copy(), self._inv_var[:, 0].copy()
-        self._no_jac = np.empty((1, 1, 1))  # placeholder argument of the φ-only kernel
 
     def _factors(
         self, S: np.ndarray, dims: np.ndarray | None, derivative: bool
@@ -138,27 +143,66 @@ class RbfGrid(SeparableGrid):
         """:meth:`_phi_jac` (or :meth:`_phi`) with the elementwise work in three kernels.
 
         The same operations as the NumPy path in the same order; ``exp``, the profile sums
-        and ``ubar`` are the same NumPy calls, so the result is identical bit for bit.
+        and ``ubar`` are the same NumPy calls, so the result is identical bit for bit. One
+        state (the per-step case) works in arrays kept by the instance (:meth:`_work`);
+        only the returned φ and ∂φ/∂s are new arrays, which callers may keep.
         """
         g = self.grid
         B = S.shape[0]
-        D = np.empty((B, g.dim, g._cpad.shape[1]))
-        Q = np.empty_like(D)
-        kernels.rbf_exponents(D, Q, S, g._cpad, g.periodic, g.period, self._hiv, g._pad)
-        E = np.exp(Q, out=Q)
-        tot = E.sum(axis=2)
-        if (min(tot.ravel().tolist()) if tot.size <= 16 else tot.min()) < _TINY:
-            E = self._shifted(D, None)
-            tot = E.sum(axis=2)
-        kernels.rbf_normalise(E, tot, D, self._iv)
+        D, Q, tot, ubar = (self._work1 or self._new_work(1)) if B == 1 else self._new_work(B)
+        C, P = self._consts or self._kernel_consts()
+        kernels.rbf_exponents(D, Q, S, C, P)
+        E = _exp(Q, Q)
+        _add_reduce(E, 2, None, tot)
         phi = np.empty((B, g.n_features))
-        if derivative:
-            jac = np.empty((B, g.n_features, g.dim))
-            ubar = np.einsum("bjk,bjk->bj", E, D)
-        else:
-            jac, ubar = self._no_jac, tot
-        kernels.rbf_outer(phi, jac, E, D, ubar, g.index, derivative)
-        return phi, (jac if derivative else None)
+        if not derivative:
+            if not kernels.rbf_phi(phi, E, tot, g.index, _TINY):
+                kernels.rbf_phi(phi, self._shifted_sums(D, tot), tot, g.index, -np.inf)
+            return phi, None
+        if not kernels.rbf_normalise(E, tot, D, P, _TINY):
+            E = self._shifted_sums(D, tot)
+            kernels.rbf_normalise(E, tot, D, P, -np.inf)
+        jac = np.empty((B, g.n_features, g.dim))
+        _einsum("bjk,bjk->bj", E, D, out=ubar)
+        kernels.rbf_outer(phi, jac, E, D, ubar, g.index)
+        return phi, jac
+
+    def _shifted_sums(self, D: np.ndarray, tot: np.ndarray) -> np.ndarray:
+        """:meth:`_shifted` profiles, their sums written into ``tot`` (slow path of
+        :meth:`_fused`)."""
+        E = self._shifted(D, None)
+        _add_reduce(E, 2, None, tot)
+        return E
+
+    # Work arrays and packed constants of :meth:`_fused`, made on first use (so RbfGrids
+    # pickled before they existed load unchanged).
+    _work1: tuple[np.ndarray, ...] | None = None
+    _consts: tuple[np.ndarray, np.ndarray] | None = None
+
+    def _new_work(self, B: int) -> tuple[np.ndarray, ...]:
+        """D, Q ``(B, d, cmax)`` and the profile sums and ``ubar`` ``(B, d)``; for one state
+        they are kept and reused by every call (they never leave :meth:`_fused`)."""
+        g = self.grid
+        shape = (B, g.dim, g._cpad.shape[1])
+        work = (np.empty(shape), np.empty(shape), np.empty((B, g.dim)), np.empty((B, g.dim)))
+        if B == 1:
+            self._work1 = work
+        return work
+
+    def _kernel_consts(self) -> tuple[np.ndarray, np.ndarray]:
+        """The grid's constants packed for :func:`lrsel.kernels.rbf_exponents`: ``C`` = the
+        padded centres and the padding mask ``(2, d, cmax)``, ``P`` = periodic flag, period,
+        ``1/(2b)`` and ``1/b`` ``(4, d)``."""
+        g = self.grid
+        C = np.stack([g._cpad, g._pad])
+        P = np.stack([g.periodic.astype(np.float64), g.period, self._hiv, self._iv])
+        self._consts = (C, P)
+        return self._consts
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state.pop("_work1", None)  # scratch, remade on first use
+        return state
 
     def unnormalised(self, s: np.ndarray) -> np.ndarray:
         """φ̄(s) (eq 6-25) for one state ``(d,)`` → ``(n,)`` or a batch → ``(B, n)``.
