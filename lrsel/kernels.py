@@ -39,6 +39,8 @@ __all__ = [
     "rbf_phi",
     "rbf_outer",
     "lstd_step",
+    "clipped_first_order",
+    "clipped_noisy",
 ]
 
 ENABLED: bool = os.environ.get("LRSEL_NUMBA", "1") != "0" and find_spec("numba") is not None
@@ -232,20 +234,50 @@ def rbf_normalise(E, tot, D, P, tiny):
 
 
 @_jit
-def _outer_phi(phi, F, index):
-    """φ_i = Π_j F[j, i_j] (left to right) for the multi-indices ``index`` (n, d)."""
-    B = F.shape[0]
-    n, d = index.shape
-    for b in range(B):
-        for i in range(n):
-            v = F[b, 0, index[i, 0]]
-            for j in range(1, d):
-                v = v * F[b, j, index[i, j]]
-            phi[b, i] = v
+def _prefix(F, b, idx, d):
+    """Π_{j<d-1} F[b, j, idx_j], multiplied left to right (the first d-1 factors of φ_i)."""
+    p = F[b, 0, idx[0]]
+    for j in range(1, d - 1):
+        p = p * F[b, j, idx[j]]
+    return p
 
 
 @_jit
-def rbf_phi(phi, E, tot, index, tiny):
+def _advance(idx, counts, d):
+    """The next multi-index prefix (dimensions 0 … d-2) in C order, in place."""
+    j = d - 2
+    while j >= 0:
+        idx[j] += 1
+        if idx[j] < counts[j]:
+            return
+        idx[j] = 0
+        j -= 1
+
+
+@_jit
+def _outer_phi(phi, F, counts):
+    """φ_i = Π_j F[j, i_j] (left to right) over the grid of ``counts`` (d,) in C order (the
+    feature order of :class:`lrsel.features.base.TensorGrid`): the product of the first d-1
+    factors is formed once per run of the last index, the same multiplications in the
+    same order as feature by feature."""
+    B, d = F.shape[0], F.shape[1]
+    last = counts[d - 1]
+    idx = np.zeros(d, np.intp)
+    for b in range(B):
+        if d == 1:
+            for k in range(last):
+                phi[b, k] = F[b, 0, k]
+            continue
+        idx[:] = 0
+        for i in range(0, phi.shape[1], last):
+            p = _prefix(F, b, idx, d)
+            for k in range(last):
+                phi[b, i + k] = p * F[b, d - 1, k]
+            _advance(idx, counts, d)
+
+
+@_jit
+def rbf_phi(phi, E, tot, counts, tiny):
     """φ alone: ``E /= tot``, then φ_i = Π_j E[j, i_j] (left to right) into ``phi`` (B, n);
     False (nothing written) if some normaliser is below ``tiny``, as :func:`rbf_normalise`
     (:meth:`lrsel.features.base.TensorGrid.outer`, ``RbfGrid._phi``)."""
@@ -257,26 +289,34 @@ def rbf_phi(phi, E, tot, index, tiny):
             t = tot[b, j]
             for k in range(cmax):
                 E[b, j, k] = E[b, j, k] / t
-    _outer_phi(phi, E, index)
+    _outer_phi(phi, E, counts)
     return True
 
 
 @_jit
-def rbf_outer(phi, jac, F, U, ubar, index):
-    """φ_i = Π_j F[j, i_j] (left to right) and ∂φ_i/∂s_j = (ubar_j - U[j, i_j]) φ_i.
-
-    ``index`` (n, d) holds the multi-indices of the features (``RbfGrid._phi_jac``).
-    """
-    B = F.shape[0]
-    n, d = index.shape
+def rbf_outer(phi, jac, F, U, ubar, counts):
+    """φ_i = Π_j F[j, i_j] (left to right) and ∂φ_i/∂s_j = (ubar_j - U[j, i_j]) φ_i over the
+    grid of ``counts`` (d,) in C order (``RbfGrid._phi_jac``); as :func:`_outer_phi`, the
+    factors that do not change along a run of the last index are formed once per run."""
+    B, d = F.shape[0], F.shape[1]
+    last = counts[d - 1]
+    idx = np.zeros(d, np.intp)
+    c = np.empty(d)
     for b in range(B):
-        for i in range(n):
-            v = F[b, 0, index[i, 0]]
-            for j in range(1, d):
-                v = v * F[b, j, index[i, j]]
-            phi[b, i] = v
-            for j in range(d):
-                jac[b, i, j] = (ubar[b, j] - U[b, j, index[i, j]]) * v
+        idx[:] = 0
+        for i in range(0, phi.shape[1], last):
+            p = _prefix(F, b, idx, d) if d > 1 else 1.0
+            for j in range(d - 1):
+                c[j] = ubar[b, j] - U[b, j, idx[j]]
+            u_last = ubar[b, d - 1]
+            for k in range(last):
+                v = p * F[b, d - 1, k] if d > 1 else F[b, 0, k]
+                phi[b, i + k] = v
+                for j in range(d - 1):
+                    jac[b, i + k, j] = c[j] * v
+                jac[b, i + k, d - 1] = (u_last - U[b, d - 1, k]) * v
+            if d > 1:
+                _advance(idx, counts, d)
 
 
 # -- LSTD (lrsel.critics.lstd) --------------------------------------------------------------
@@ -311,3 +351,43 @@ def lstd_step(E, U, m, b, e, u, phi, phi_next, decay, gamma, r, terminal):
         E[m, i] = x
         U[m, i] = y
         b[i] = b[i] + r * x
+
+
+# -- TD (lrsel.critics.td) ------------------------------------------------------------------
+@_jit
+def td_step(theta, e, phi, decay, step):
+    """The accumulating TD(λ) update after δ (:meth:`lrsel.critics.TdCritic._update`):
+    ``e ← decay e + φ`` and ``θ += step e`` with ``step = αδ`` (not in ``__all__``: the
+    VGBP-LSTD agent that checks every listed kernel is used does not run it)."""
+    for i in range(e.shape[0]):
+        x = e[i] * decay
+        x = x + phi[i]
+        e[i] = x
+        theta[i] = theta[i] + step * x
+
+
+# -- VGBP / MLAC acting (lrsel.agents.value_gradient, lrsel.agents.acting) -------------------
+@_jit
+def _clip_entry(x, low, high):
+    """``np.minimum(np.maximum(x, low), high)`` for one entry, by NumPy's rules: NaN
+    propagates, and of two equal operands (±0) the second is returned."""
+    y = x if (x > low or x != x) else low
+    return y if (y < high or y != y) else high
+
+
+@_jit
+def clipped_first_order(t, c, P, low, high):
+    """``t ← clip(c t / P, low, high)`` in place: with ``t = β_aᵀ ∂V/∂sᵀ`` and ``c = ½γ`` the
+    clipped action of eq. 6-39 (:func:`lrsel.agents.value_gradient.clipped_first_order_action`)."""
+    for i in range(t.shape[0]):
+        x = c * t[i]
+        x = x / P[i]
+        t[i] = _clip_entry(x, low[i], high[i])
+
+
+@_jit
+def clipped_noisy(noise, a, low, high):
+    """``noise ← clip(a + noise, low, high)`` in place: the explored action
+    (:meth:`lrsel.agents.acting.PredictedNoisyActing.sent`)."""
+    for i in range(noise.shape[0]):
+        noise[i] = _clip_entry(a[i] + noise[i], low[i], high[i])

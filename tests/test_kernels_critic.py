@@ -92,12 +92,12 @@ def test_rbf_kernels_equal_the_numpy_operations(loops, name):
 
     phi = np.empty((len(E), g.n_features))
     E3 = E.copy()
-    assert kernels.rbf_phi(phi, E3, tot, g.index, 1e-280)
+    assert kernels.rbf_phi(phi, E3, tot, g.count, 1e-280)
     assert identical(E3, E2) and identical(phi, g.outer(E2))
 
     ubar = np.einsum("bjk,bjk->bj", E2, D2)
     phi2, jac = np.empty_like(phi), np.empty((len(E), g.n_features, g.dim))
-    kernels.rbf_outer(phi2, jac, E2, D2, ubar, g.index)
+    kernels.rbf_outer(phi2, jac, E2, D2, ubar, g.count)
     jac_ref = ubar[:, None, :] - g.gather(D2)
     jac_ref *= phi[:, :, None]
     assert identical(phi2, phi) and identical(jac, jac_ref)
@@ -111,7 +111,7 @@ def test_rbf_normalise_writes_nothing_below_the_threshold(loops):
     tot[1, 2] = 1e-300
     E0, D0 = E.copy(), D.copy()
     assert not kernels.rbf_normalise(E, tot, D, P, 1e-280)
-    assert not kernels.rbf_phi(np.empty((2, 6)), E, tot, np.zeros((6, 3), dtype=np.intp), 1e-280)
+    assert not kernels.rbf_phi(np.empty((2, 6)), E, tot, np.array([1, 2, 3]), 1e-280)
     assert identical(E, E0) and identical(D, D0)
     assert kernels.rbf_normalise(E, tot, D, P, -np.inf)  # a threshold nothing is below
 
@@ -216,6 +216,56 @@ def test_lstd_system_step_equals_record_of_the_trace(monkeypatch, loops, recursi
     assert identical(system.A, got[2]) and identical(system.b, got[3])
 
 
+# -- the TD step -------------------------------------------------------------------------------
+def test_td_step_kernel_equals_the_numpy_operations(loops):
+    theta, e, phi = RNG.normal(size=(3, 41))
+    decay, step = 0.65, -0.37
+    e_ref = e * decay + phi
+    theta_ref = theta + step * e_ref
+    kernels.td_step(theta, e, phi, decay, step)
+    assert identical(e, e_ref) and identical(theta, theta_ref)
+
+
+@pytest.mark.parametrize("traces", ["accumulating", "replacing"])
+@pytest.mark.parametrize("trace_decay", ["lambda", "gamma_lambda"])
+def test_td_critic_equals_its_numpy_path(monkeypatch, loops, traces, trace_decay):
+    S, R = walk(150)
+
+    def run():
+        c = TdCritic(GRIDS["pendulum 20x20"](), 0.2, traces=traces, trace_decay=trace_decay)
+        deltas = []
+        for k in range(150):
+            deltas.append(c.observe(S[k], R[k], S[k + 1], terminal=k % 50 == 49))
+            if k % 50 == 49:
+                c.end_trial()
+        return np.array(deltas), c.theta.copy(), c.trace.copy()
+
+    out = []
+    for enabled in (True, False):
+        monkeypatch.setattr(kernels, "ENABLED", enabled)
+        out.append(run())
+    for g, r in zip(*out, strict=True):
+        assert identical(g, r)
+
+
+@pytest.mark.parametrize("name, agent", [("td_step", "vgbp-td"), ("lstd_record", "vac-lstd")])
+def test_kernels_outside_all_are_used_by_their_blocks(monkeypatch, name, agent):
+    # as tests/test_kernels.py does for the listed kernels, with the agent that runs them
+    assert name in kernels.NAMES and name not in kernels.__all__
+
+    class Called(Exception):
+        pass
+
+    def stub(*args):
+        raise Called(name)
+
+    monkeypatch.setattr(kernels, "ENABLED", True)
+    monkeypatch.setattr(kernels, name, stub)
+    params = agent_class(agent).resolve_params(load_spec("pendulum-swingup"))
+    with pytest.raises(Called):
+        repetition(RunConfig("pendulum-swingup", agent, params, trials=1), 0)
+
+
 # -- the critics' feature cache ---------------------------------------------------------------
 def critics():
     f = GRIDS["pendulum 20x20"]()
@@ -283,6 +333,62 @@ def test_the_cache_sees_a_changed_array_and_bad_input_is_still_refused():
         c.observe(S[1], math.inf, S[2])
     nan = np.full(2, np.nan)
     assert not c._cached(nan) and not critics()["td"]._cached(S[1])  # empty cache: no hit
+
+
+# -- the acting glue ----------------------------------------------------------------------------
+SPECIAL = [-0.0, 0.0, 1.0, -1.0, 2.5, -2.5, 1e-320, np.inf, -np.inf, np.nan]
+
+
+def same_bits(got, ref) -> bool:
+    """Equal as IEEE values, the sign of zero included (NaN equals NaN)."""
+    got, ref = np.asarray(got), np.asarray(ref)
+    both_nan = np.isnan(got) & np.isnan(ref)
+    return got.shape == ref.shape and bool(
+        np.all(both_nan | ((got == ref) & (np.signbit(got) == np.signbit(ref))))
+    )
+
+
+def test_clip_kernels_follow_numpy_maximum_and_minimum(loops):
+    from itertools import product
+
+    from lrsel.arrays import clip
+
+    X, L, H = (np.array(v) for v in zip(*product(SPECIAL, SPECIAL, SPECIAL), strict=True))
+    noise = RNG.choice(SPECIAL, size=X.size)
+    c, P = 0.485, RNG.choice([0.1, 2.0, 1e-300, 7.0], size=X.size)
+    with np.errstate(invalid="ignore", over="ignore"):  # inf - inf, on both sides
+        got = noise.copy()
+        kernels.clipped_noisy(got, X, L, H)
+        assert same_bits(got, clip(X + noise, L, H))
+        got = X.copy()
+        kernels.clipped_first_order(got, c, P, L, H)
+        assert same_bits(got, clip(c * X / P, L, H))
+
+
+@pytest.mark.parametrize("m", [1, 2, 3])
+def test_clipped_first_order_action_equals_the_numpy_path(monkeypatch, loops, m):
+    from lrsel.agents.value_gradient import clipped_first_order_action
+
+    for _ in range(50):
+        dV, beta_a = RNG.normal(0, 30, size=4), RNG.normal(size=(4, m))
+        P, low = RNG.uniform(0.01, 2, size=m), -RNG.uniform(0.5, 3, size=m)
+        out = []
+        for enabled in (True, False):
+            monkeypatch.setattr(kernels, "ENABLED", enabled)
+            out.append(clipped_first_order_action(dV, beta_a, P, 0.97, low, -low))
+        assert same_bits(*out) and out[0].dtype == np.float64
+
+
+@pytest.mark.parametrize("name", ["vgbp-td", "mlac"])
+def test_acting_agents_learn_identically_with_and_without_kernels(monkeypatch, name):
+    # vgbp-lstd on both tasks is compared in tests/test_kernels.py
+    task = "pendulum-swingup"
+    config = RunConfig(task, name, agent_class(name).resolve_params(load_spec(task)), trials=2)
+    out = []
+    for enabled in (True, False):
+        monkeypatch.setattr(kernels, "ENABLED", enabled)
+        out.append([r[:6] for r in repetition(config, 0).rows])
+    assert out[0] == out[1]
 
 
 # -- argument checks ----------------------------------------------------------------------------

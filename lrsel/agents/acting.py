@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lrsel import kernels
 from lrsel.arrays import clip
 from lrsel.predictor import ModelPredictor, predictor_steps
 
@@ -54,7 +55,11 @@ class PredictedNoisyActing:
         self._step += 1
         if not (self.greedy or (self._step - 1) % self.p["explore_every"] != 0):
             noise = self.rng.normal(0.0, self.p["sigma"], self.task.action_dim)
-            a = clip(a + noise, self.low, self.high)
+            if kernels.ENABLED:  # clip(a + noise) fused, into the new noise array
+                kernels.clipped_noisy(noise, a, self.low, self.high)
+                a = noise
+            else:
+                a = clip(a + noise, self.low, self.high)
         if self.predictor is not None:
             self._applied = self.predictor.send(a)
         return a

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from lrsel import kernels
+from lrsel.arrays import clip
 from lrsel.rewards import QuadraticReward
 
 
@@ -27,6 +29,23 @@ def first_order_action(
 ) -> np.ndarray:
     """a = ½ γ P⁻¹ β_aᵀ (∂V/∂s)ᵀ (eq. 6-39), unclipped. P is the diagonal of the penalty."""
     return 0.5 * gamma * (beta_a.T @ dV_ds) / P
+
+
+def clipped_first_order_action(
+    dV_ds: np.ndarray,
+    beta_a: np.ndarray,
+    P: np.ndarray,
+    gamma: float,
+    low: np.ndarray,
+    high: np.ndarray,
+) -> np.ndarray:
+    """``clip(first_order_action(...), low, high)`` (Alg. 6.1 lines 13-14), a new array;
+    with the kernels the scaling and the clip are one fused loop (identical bit for bit)."""
+    if not kernels.ENABLED:
+        return clip(first_order_action(dV_ds, beta_a, P, gamma), low, high)
+    t = beta_a.T @ dV_ds  # the same NumPy product; the elementwise rest in place
+    kernels.clipped_first_order(t, 0.5 * gamma, P, low, high)
+    return t
 
 
 def next_state_action(

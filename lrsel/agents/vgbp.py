@@ -51,7 +51,11 @@ from lrsel.agents.groups import (
 )
 from lrsel.agents.params import Choice, Float, Int
 from lrsel.agents.registry import register
-from lrsel.agents.value_gradient import first_order_action, next_state_action
+from lrsel.agents.value_gradient import (
+    clipped_first_order_action,
+    first_order_action,
+    next_state_action,
+)
 from lrsel.arrays import clip
 from lrsel.critics import LlrCritic, LstdCritic, TdCritic
 from lrsel.rewards import QuadraticReward, angle_periods
@@ -94,12 +98,16 @@ class VgbpAgent(PredictedNoisyActing, Agent):
         """(clipped maximiser of R + γV over the next step, the model fit at s)."""
         beta_s, beta_a, beta_b, fit = self.model.local(s, self._query_action)
         dV = self.critic.gradient(s)  # ∂V/∂s (eq. 6-31; β_s^C for the LLR critic)
+        if self.p["action_form"] != "next_state":
+            a = clipped_first_order_action(
+                dV, beta_a, self.reward.P, self.gamma, self.low, self.high
+            )
+            return a, fit
         a = first_order_action(dV, beta_a, self.reward.P, self.gamma)
-        if self.p["action_form"] == "next_state":
-            a = next_state_action(
-                s, beta_s, beta_a, beta_b, self.critic, self.reward, self.gamma,
-                self.low, self.high, start=a,
-            )  # fmt: skip
+        a = next_state_action(
+            s, beta_s, beta_a, beta_b, self.critic, self.reward, self.gamma,
+            self.low, self.high, start=a,
+        )  # fmt: skip
         return clip(a, self.low, self.high), fit
 
     def greedy_action(self, s: np.ndarray) -> np.ndarray:

@@ -7,6 +7,10 @@
 with e = 0 at the start of every trial. Replacing traces generalise eq 2-27 to real-valued
 features as ``e ← max(λ e, φ(s_k))`` element-wise, which is exactly eq 2-27 for tabular
 (one-hot) features. ``trace_decay="gamma_lambda"`` uses γλ instead of λ (conventional).
+
+With numba the accumulating trace and θ updates after δ run as one fused loop
+(:func:`lrsel.kernels.td_step`); the two dot products of δ stay NumPy calls, so the result is
+identical bit for bit.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from typing import Literal
 
 import numpy as np
 
+from lrsel import kernels
 from lrsel.checks import as_per_dim, as_positive
 from lrsel.critics.base import LinearCritic, TraceDecay
 from lrsel.features.base import Features
@@ -72,6 +77,9 @@ class TdCritic(LinearCritic):
         th, e = self._theta, self.trace
         v_next = 0.0 if terminal else float(phi_next @ th)
         delta = r + self.gamma * v_next - float(phi @ th)
+        if kernels.ENABLED and self.traces == "accumulating":
+            kernels.td_step(th, e, phi, self._decay, self.alpha * delta)
+            return delta
         e *= self._decay
         if self.traces == "accumulating":
             e += phi

@@ -156,15 +156,15 @@ class RbfGrid(SeparableGrid):
         _add_reduce(E, 2, None, tot)
         phi = np.empty((B, g.n_features))
         if not derivative:
-            if not kernels.rbf_phi(phi, E, tot, g.index, _TINY):
-                kernels.rbf_phi(phi, self._shifted_sums(D, tot), tot, g.index, -np.inf)
+            if not kernels.rbf_phi(phi, E, tot, g.count, _TINY):
+                kernels.rbf_phi(phi, self._shifted_sums(D, tot), tot, g.count, -np.inf)
             return phi, None
         if not kernels.rbf_normalise(E, tot, D, P, _TINY):
             E = self._shifted_sums(D, tot)
             kernels.rbf_normalise(E, tot, D, P, -np.inf)
         jac = np.empty((B, g.n_features, g.dim))
         _einsum("bjk,bjk->bj", E, D, out=ubar)
-        kernels.rbf_outer(phi, jac, E, D, ubar, g.index)
+        kernels.rbf_outer(phi, jac, E, D, ubar, g.count)
         return phi, jac
 
     def _shifted_sums(self, D: np.ndarray, tot: np.ndarray) -> np.ndarray:
