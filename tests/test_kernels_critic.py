@@ -266,6 +266,19 @@ def test_kernels_outside_all_are_used_by_their_blocks(monkeypatch, name, agent):
         repetition(RunConfig("pendulum-swingup", agent, params, trials=1), 0)
 
 
+# -- the critics' dot products -------------------------------------------------------------
+@pytest.mark.parametrize("n", [1, 2, 7, 8, 9, 31, 100, 225, 400, 2401])
+def test_dot_method_is_the_matmul_of_the_critics(n):
+    # the critics call x.dot(θ) where the reference wrote x @ θ: the same BLAS ddot/dgemv
+    for _ in range(20):
+        x, theta = RNG.normal(size=n) * RNG.uniform(0, 1e3, size=n), RNG.normal(size=n)
+        assert identical(x.dot(theta), x @ theta)
+        assert identical(x[::2].dot(theta[::2]), x[::2] @ theta[::2])  # strided
+        for d in (1, 2, 4):
+            jac = RNG.normal(size=(n, d))
+            assert identical(jac.T.dot(theta), jac.T @ theta)
+
+
 # -- the critics' feature cache ---------------------------------------------------------------
 def critics():
     f = GRIDS["pendulum 20x20"]()

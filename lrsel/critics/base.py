@@ -154,24 +154,26 @@ class LinearValue:
         return phi, self._remember(s_next)
 
     # -- queries (they read the cache, never write it) ---------------------------------
+    # ``x.dot(θ)`` is the BLAS call of ``x @ θ`` (ddot, dgemv) for these contiguous float64
+    # operands without the matmul machinery: the same numbers, a few µs less per step.
     def value(self, s: np.ndarray) -> float | np.ndarray:
         if self._cached(s):
-            return float(self._memo_phi @ self.theta)
+            return float(self._memo_phi.dot(self.theta))
         S, batched = as_states(s, self.dim, "s")
         if not batched and self._cached(S[0]):
-            return float(self._memo_phi @ self.theta)
+            return float(self._memo_phi.dot(self.theta))
         v = self.features._phi(S) @ self.theta
         return v if batched else float(v[0])
 
     def gradient(self, s: np.ndarray) -> np.ndarray:
         if self._memo_jac is not None and self._cached(s):  # e.g. VGBP acting in s'
-            return self._memo_jac.T @ self.theta
+            return self._memo_jac.T.dot(self.theta)
         S, batched = as_states(s, self.dim, "s")
         if batched:
             return self.value_and_gradient(S)[1]
         if self._memo_jac is not None and self._cached(S[0]):
-            return self._memo_jac.T @ self.theta
-        return self.features._phi_jac(S)[1][0].T @ self.theta
+            return self._memo_jac.T.dot(self.theta)
+        return self.features._phi_jac(S)[1][0].T.dot(self.theta)
 
     def value_and_gradient(self, s: np.ndarray) -> tuple[float | np.ndarray, np.ndarray]:
         S, batched = as_states(s, self.dim, "s")

@@ -150,7 +150,7 @@ class LstdSystem:
         kernels.lstd_step(self._E, self._U, m, self.b, e, u, phi, phi_next, decay, gamma, r,
                           terminal)  # fmt: skip
         self._m = m + 1
-        return self._recorded(e, u, r - float(u @ self.theta))
+        return self._recorded(e, u, r - float(u.dot(self.theta)))
 
     def _recorded(self, e: np.ndarray, u: np.ndarray, delta: float) -> float:
         """The rest of :meth:`record` once the step is buffered: flush a full buffer, drop
@@ -166,7 +166,7 @@ class LstdSystem:
     def _buffer(self, e: np.ndarray, u: np.ndarray, r: float) -> float:
         """Buffer the rank-one term ``e uᵀ`` (added to A at the next flush), add ``r e`` to b;
         returns ``r - uᵀθ`` with the θ before this step."""
-        delta = r - float(u @ self.theta)
+        delta = r - float(u.dot(self.theta))  # BLAS ddot, as u @ θ, with less overhead
         m = self._m
         if kernels.ENABLED:
             kernels.lstd_record(self._E[m], self._U[m], self.b, e, u, r)

@@ -75,8 +75,8 @@ class TdCritic(LinearCritic):
 
     def _update(self, phi: np.ndarray, r: float, phi_next: np.ndarray, terminal: bool) -> float:
         th, e = self._theta, self.trace
-        v_next = 0.0 if terminal else float(phi_next @ th)
-        delta = r + self.gamma * v_next - float(phi @ th)
+        v_next = 0.0 if terminal else float(phi_next.dot(th))  # BLAS ddot, as phi_next @ th
+        delta = r + self.gamma * v_next - float(phi.dot(th))
         if kernels.ENABLED and self.traces == "accumulating":
             kernels.td_step(th, e, phi, self._decay, self.alpha * delta)
             return delta
