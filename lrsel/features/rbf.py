@@ -144,7 +144,7 @@ class RbfGrid(SeparableGrid):
 
         The same operations as the NumPy path in the same order; ``exp``, the profile sums
         and ``ubar`` are the same NumPy calls, so the result is identical bit for bit. One
-        state (the per-step case) works in arrays kept by the instance (:meth:`_work`);
+        state (the per-step case) works in arrays kept by the instance (:meth:`_new_work`);
         only the returned φ and ∂φ/∂s are new arrays, which callers may keep.
         """
         g = self.grid
