@@ -219,11 +219,18 @@ def test_learning_curves_identical_with_and_without_kernels(monkeypatch, task, a
     assert [r[:6] for r in got] == [r[:6] for r in ref]  # all but the wall time
 
 
-@pytest.mark.parametrize("name", KERNELS)
+# the agent whose first trial runs a kernel, where it is not vgbp-lstd; td_step and
+# lstd_record are called by the blocks but are not in __all__
+KERNEL_USERS = {"llr_design": "vgbp-llr", "td_step": "vgbp-td", "lstd_record": "vac-lstd"}
+
+
+@pytest.mark.parametrize("name", KERNELS + ["td_step", "lstd_record"])
 def test_every_kernel_is_used_by_its_block(monkeypatch, name):
     # a kernel replaced by a stub that raises must surface in a pendulum agent's first
-    # trial: proof that the comparisons above exercised the kernel path (llr_design serves
-    # the LLR critic's merge test)
+    # trial: proof that the comparisons exercised the kernel path (llr_design serves the
+    # LLR critic's merge test)
+    assert name in kernels.NAMES
+
     class Called(Exception):
         pass
 
@@ -232,7 +239,7 @@ def test_every_kernel_is_used_by_its_block(monkeypatch, name):
 
     monkeypatch.setattr(kernels, "ENABLED", True)
     monkeypatch.setattr(kernels, name, stub)
-    agent = "vgbp-llr" if name == "llr_design" else "vgbp-lstd"
+    agent = KERNEL_USERS.get(name, "vgbp-lstd")
     params = agent_class(agent).resolve_params(load_spec("pendulum-swingup"))
     with pytest.raises(Called):
         run_repetition(RunConfig("pendulum-swingup", agent, params, trials=1), 0)

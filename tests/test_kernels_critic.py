@@ -248,24 +248,6 @@ def test_td_critic_equals_its_numpy_path(monkeypatch, loops, traces, trace_decay
         assert identical(g, r)
 
 
-@pytest.mark.parametrize("name, agent", [("td_step", "vgbp-td"), ("lstd_record", "vac-lstd")])
-def test_kernels_outside_all_are_used_by_their_blocks(monkeypatch, name, agent):
-    # as tests/test_kernels.py does for the listed kernels, with the agent that runs them
-    assert name in kernels.NAMES and name not in kernels.__all__
-
-    class Called(Exception):
-        pass
-
-    def stub(*args):
-        raise Called(name)
-
-    monkeypatch.setattr(kernels, "ENABLED", True)
-    monkeypatch.setattr(kernels, name, stub)
-    params = agent_class(agent).resolve_params(load_spec("pendulum-swingup"))
-    with pytest.raises(Called):
-        repetition(RunConfig("pendulum-swingup", agent, params, trials=1), 0)
-
-
 # -- the critics' dot products -------------------------------------------------------------
 @pytest.mark.parametrize("n", [1, 2, 7, 8, 9, 31, 100, 225, 400, 2401])
 def test_dot_method_is_the_matmul_of_the_critics(n):
