@@ -1,13 +1,14 @@
 """Where an agent's time per control step goes, by block, in real time (no profiler).
 
-    python scripts/block_split.py TASK AGENT [--trials 20]
+    python scripts/block_split.py TASK AGENT [key=value ...] [--trials 20]
 
-Wraps the environment step, the agent's ``act``/``observe``/``end_trial``, its critic's and
-actor's per-step methods, and the shared blocks (LLR search, fit and store, process model,
-RBF features) with ``time.perf_counter``, runs one repetition after a warm-up one, and
-prints µs per control step and calls per step of each, largest first. Times are inclusive
-(a block's time contains the blocks it calls), and each wrapper adds about 0.2 µs per call:
-unlike cProfile (``scripts/profile_agent.py``), small functions are not inflated.
+Wraps the environment step, the agent's ``act``/``observe``/``end_trial``, the per-step
+methods of its parts (critic, LSTD system, actor, policy, Fisher estimate, angle test), and
+the shared blocks (LLR search, fit and store, process model, RBF features) with
+``time.perf_counter``, runs one repetition (seed 0) after a warm-up one, and prints µs per
+control step and calls per step of each, largest first. Times are inclusive (a block's
+time contains the blocks it calls), and each wrapper adds about 0.2 µs per call: unlike
+cProfile (``scripts/profile_agent.py``), small functions are not inflated.
 """
 
 from __future__ import annotations
@@ -40,11 +41,24 @@ SHARED = [
     (process_model.ProcessModel, "add"),
     (rbf.RbfGrid, "_fused"),
 ]
-OWN = {
-    "agent": ("act", "observe", "end_trial"),
-    "critic": ("observe", "gradient", "end_trial", "_update"),
-    "actor": ("query", "add", "update"),
-}
+# (part of the agent, methods): the parts an agent has, by attribute path
+OWN = [
+    ("", ("act", "observe", "end_trial", "forget")),
+    ("critic", ("observe", "gradient", "end_trial", "_update", "_transition_features")),
+    ("critic.system", ("record", "_woodbury", "flush", "_refactor")),
+    ("actor", ("query", "add", "update")),
+    ("policy", ("score_from",)),
+    ("fisher", ("add", "vanilla", "forget")),
+    ("angle", ("passed",)),
+]
+
+
+def part(agent, path: str):
+    """The object at the dotted attribute ``path`` of ``agent`` (None if it has none)."""
+    obj = agent
+    for name in filter(None, path.split(".")):
+        obj = getattr(obj, name, None)
+    return obj
 
 
 def timed(fn, label: str, seconds: dict, calls: dict):
@@ -62,10 +76,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("task")
     parser.add_argument("agent")
+    parser.add_argument("overrides", nargs="*", help="agent parameters as key=value")
     parser.add_argument("--trials", type=int, default=20)
     args = parser.parse_args()
+    bad = [o for o in args.overrides if "=" not in o]
+    if bad:
+        parser.error(f"parameters must be key=value, got {' '.join(bad)}")
+    overrides = dict(o.split("=", 1) for o in args.overrides)
     try:
-        params = agent_class(args.agent).resolve_params(load_spec(args.task))
+        params = agent_class(args.agent).resolve_params(load_spec(args.task), overrides)
     except UserError as exc:  # unknown task or agent: one line, exit 2
         parser.exit(2, f"block_split: {exc}\n")
     config = RunConfig(args.task, args.agent, params, trials=args.trials, seed=0)
@@ -76,10 +95,9 @@ def main() -> None:
     for cls, name, fn in originals:
         setattr(cls, name, timed(fn, f"{cls.__name__}.{name}", seconds, calls))
     agent = new_agent(config, 1)
-    parts = {"agent": agent, "critic": getattr(agent, "critic", None),
-             "actor": getattr(agent, "actor", None)}  # fmt: skip
-    for role, obj in parts.items():
-        for name in OWN[role] if obj is not None else ():
+    for path, names in OWN:
+        obj = part(agent, path)
+        for name in names if obj is not None else ():
             if callable(getattr(obj, name, None)):
                 label = f"{type(obj).__name__}.{name}"
                 setattr(obj, name, timed(getattr(obj, name), label, seconds, calls))
@@ -95,7 +113,7 @@ def main() -> None:
     print(f"{args.agent} on {args.task}: {total:.2f} s, {steps} steps, {per_step:.0f} µs/step")
     for label in sorted(seconds, key=seconds.get, reverse=True):
         us, n = seconds[label] / steps * 1e6, calls[label] / steps
-        print(f"  {label:<30} {us:8.1f} µs/step {n:6.2f} calls/step")
+        print(f"  {label:<36} {us:8.1f} µs/step {n:6.2f} calls/step")
 
 
 if __name__ == "__main__":
