@@ -291,19 +291,29 @@ def _tiny(tot, tiny):
 
 
 @_jit
+def _divide_profiles(E, tot):
+    """``E /= tot``: the 1-D profiles (B, d, cmax) divided by their normalisers (B, d)."""
+    B, d, cmax = E.shape
+    for b in range(B):
+        for j in range(d):
+            t = tot[b, j]
+            for k in range(cmax):
+                E[b, j, k] = E[b, j, k] / t
+
+
+@_jit
 def rbf_normalise(E, tot, D, P, tiny):
     """``E /= tot`` (the normalised 1-D profiles) and ``D *= 1/b`` (u = (s - c) / b), unless
     some normaliser is below ``tiny``: then nothing is written and False is returned (the
     caller recomputes E with shifted exponents). ``P`` as in :func:`rbf_exponents`."""
     if _tiny(tot, tiny):
         return False
+    _divide_profiles(E, tot)
     B, d, cmax = E.shape
     for b in range(B):
         for j in range(d):
-            t = tot[b, j]
             v = P[3, j]
             for k in range(cmax):
-                E[b, j, k] = E[b, j, k] / t
                 D[b, j, k] = D[b, j, k] * v
     return True
 
@@ -358,12 +368,7 @@ def rbf_phi(phi, E, tot, counts, tiny):
     (:meth:`lrsel.features.base.TensorGrid.outer`, ``RbfGrid._phi``)."""
     if _tiny(tot, tiny):
         return False
-    B, d, cmax = E.shape
-    for b in range(B):
-        for j in range(d):
-            t = tot[b, j]
-            for k in range(cmax):
-                E[b, j, k] = E[b, j, k] / t
+    _divide_profiles(E, tot)
     _outer_phi(phi, E, counts)
     return True
 
