@@ -24,3 +24,30 @@ def kernel_loops(request, monkeypatch):
         return request.param
 
     return run_as
+
+
+@pytest.fixture
+def kernel_used_by(monkeypatch):
+    """``check(module, name, agent, overrides)``: replace kernel ``name`` of ``module`` by a
+    stub that raises and assert the stub is reached in the first pendulum trial of
+    ``agent``, proof that the comparisons of the kernel with its reference exercised the
+    kernel path."""
+    from lrsel import kernels
+    from lrsel.agents import agent_class
+    from lrsel.experiment import RunConfig, run_repetition
+    from lrsel.spec import load_spec
+
+    class Called(Exception):
+        pass
+
+    def check(module, name: str, agent: str, overrides: dict | None = None) -> None:
+        def stub(*args):
+            raise Called(name)
+
+        monkeypatch.setattr(kernels, "ENABLED", True)
+        monkeypatch.setattr(module, name, stub)
+        params = agent_class(agent).resolve_params(load_spec("pendulum-swingup"), overrides)
+        with pytest.raises(Called):
+            run_repetition(RunConfig("pendulum-swingup", agent, params, trials=1), 0)
+
+    return check

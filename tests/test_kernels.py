@@ -225,21 +225,7 @@ KERNEL_USERS = {"llr_design": "vgbp-llr", "td_step": "vgbp-td", "lstd_record": "
 
 
 @pytest.mark.parametrize("name", KERNELS + ["td_step", "lstd_record"])
-def test_every_kernel_is_used_by_its_block(monkeypatch, name):
-    # a kernel replaced by a stub that raises must surface in a pendulum agent's first
-    # trial: proof that the comparisons exercised the kernel path (llr_design serves the
-    # LLR critic's merge test)
+def test_every_kernel_is_used_by_its_block(kernel_used_by, name):
+    # (llr_design serves the LLR critic's merge test)
     assert name in kernels.NAMES
-
-    class Called(Exception):
-        pass
-
-    def stub(*args):
-        raise Called(name)
-
-    monkeypatch.setattr(kernels, "ENABLED", True)
-    monkeypatch.setattr(kernels, name, stub)
-    agent = KERNEL_USERS.get(name, "vgbp-lstd")
-    params = agent_class(agent).resolve_params(load_spec("pendulum-swingup"))
-    with pytest.raises(Called):
-        run_repetition(RunConfig("pendulum-swingup", agent, params, trials=1), 0)
+    kernel_used_by(kernels, name, KERNEL_USERS.get(name, "vgbp-lstd"))

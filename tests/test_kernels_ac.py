@@ -339,22 +339,12 @@ def test_learning_curves_identical_with_and_without_kernels(monkeypatch, task, a
 
 
 @pytest.mark.parametrize("name", KERNELS)
-def test_every_kernel_is_used_by_its_block(monkeypatch, name):
-    class Called(Exception):
-        pass
-
-    def stub(*args):
-        raise Called(name)
-
-    monkeypatch.setattr(kernels, "ENABLED", True)
-    monkeypatch.setattr(kernels_ac, name, stub)
-    agent, over = {
-        "add_outer": ("sac", {}),
-        "td_trace_step": ("vac-td", {}),
-        "lstdq_vectors": ("vac-lstd", {}),
-        "abs_colsum_max": ("vac-lstd", {}),
-        "discount_prior": ("vac-lstd", {}),
+def test_every_kernel_is_used_by_its_block(kernel_used_by, name):
+    agent = {
+        "add_outer": "sac",
+        "td_trace_step": "vac-td",
+        "lstdq_vectors": "vac-lstd",
+        "abs_colsum_max": "vac-lstd",
+        "discount_prior": "vac-lstd",
     }[name]
-    params = agent_class(agent).resolve_params(load_spec("pendulum-swingup"), over)
-    with pytest.raises(Called):
-        run_repetition(RunConfig("pendulum-swingup", agent, params, trials=1), 0)
+    kernel_used_by(kernels_ac, name, agent)
