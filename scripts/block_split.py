@@ -8,7 +8,10 @@ the shared blocks (LLR search, fit and store, process model, RBF features) with
 ``time.perf_counter``, runs one repetition (seed 0) after a warm-up one, and prints µs per
 control step and calls per step of each, largest first. Times are inclusive (a block's
 time contains the blocks it calls), and each wrapper adds about 0.2 µs per call: unlike
-cProfile (``scripts/profile_agent.py``), small functions are not inflated.
+cProfile, small functions are not inflated.
+
+``--cprofile``: a cProfile of the same repetition instead (every function, ``--lines`` of
+them by ``--sort``), for finding what to wrap.
 """
 
 from __future__ import annotations
@@ -18,6 +21,8 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import cProfile  # noqa: E402
+import pstats  # noqa: E402
 import time  # noqa: E402
 from collections import defaultdict  # noqa: E402
 
@@ -78,6 +83,9 @@ def main() -> None:
     parser.add_argument("agent")
     parser.add_argument("overrides", nargs="*", help="agent parameters as key=value")
     parser.add_argument("--trials", type=int, default=20)
+    parser.add_argument("--cprofile", action="store_true", help="a cProfile instead")
+    parser.add_argument("--lines", type=int, default=30, help="--cprofile: functions shown")
+    parser.add_argument("--sort", default="tottime", choices=("tottime", "cumulative"))
     args = parser.parse_args()
     bad = [o for o in args.overrides if "=" not in o]
     if bad:
@@ -89,6 +97,11 @@ def main() -> None:
         parser.exit(2, f"block_split: {exc}\n")
     config = RunConfig(args.task, args.agent, params, trials=args.trials, seed=0)
     repetition(config, 0)  # warm-up: compiled kernels, caches
+    if args.cprofile:
+        prof = cProfile.Profile()
+        prof.runcall(repetition, config, 1)
+        pstats.Stats(prof).sort_stats(args.sort).print_stats(args.lines)
+        return
     seconds: dict = defaultdict(float)
     calls: dict = defaultdict(int)
     originals = [(cls, name, getattr(cls, name)) for cls, name in SHARED]

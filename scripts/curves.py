@@ -34,6 +34,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from lrsel.agents.registry import AGENTS, agent_class  # noqa: E402
+from lrsel.errors import UserError  # noqa: E402
 from lrsel.experiment import (  # noqa: E402
     ROW_COLUMNS,
     RunConfig,
@@ -43,6 +44,7 @@ from lrsel.experiment import (  # noqa: E402
     repetition,
 )
 from lrsel.spec import load_spec  # noqa: E402
+from lrsel.variants import resolve_variant  # noqa: E402
 
 TASKS = ("pendulum-swingup", "arm-regulator")
 EXTRA_CASES = ("vgbp-lstd:action_form=next_state", "sac:critic=lstd", "vgbp-lstd@setup")
@@ -65,7 +67,10 @@ def parse_case(case: str) -> tuple[str, dict[str, str], str]:
     """``AGENT[:K=V;K=V][@VARIANT]`` → (agent, overrides, variant)."""
     case, _, variant = case.partition("@")
     agent, _, sets = case.partition(":")
-    overrides = dict(kv.split("=", 1) for kv in sets.split(";") if kv)
+    pairs = [kv for kv in sets.split(";") if kv]
+    if any("=" not in kv for kv in pairs):
+        raise ValueError(f"parameters must be KEY=VALUE separated by ';', got {sets!r}")
+    overrides = dict(kv.split("=", 1) for kv in pairs)
     return agent, overrides, variant or "nominal"
 
 
@@ -132,8 +137,9 @@ def record(out_dir: Path, cases: list[str], trials: dict[str, int]) -> None:
         for case in cases:
             path = out_dir / f"{task}--{case}.npz"
             arrays = run_case(task, case, trials[task])
-            tmp = path.with_name(path.name + ".tmp.npz")
-            np.savez(tmp, **arrays)
+            tmp = path.with_name(path.name + ".tmp")  # not *.npz: compare never reads it
+            with tmp.open("wb") as f:
+                np.savez(f, **arrays)
             tmp.replace(path)
             last = arrays["rows"][-1, ROW_COLUMNS.index("return")]
             print(f"{path.name}: {len(arrays['rows'])} trials, last return {last:.6g}")
@@ -204,15 +210,20 @@ def main() -> None:
     cmp_.add_argument("after", type=Path)
     args = parser.parse_args()
     if args.cmd == "compare":
+        if not any(args.before.glob("*.npz")):
+            parser.exit(2, f"curves.py: no recorded cases (*.npz) in {args.before}\n")
         sys.exit(compare(args.before, args.after))
     agent_class("zero")  # registers every agent
     cases = args.cases.split(",") if args.cases else [*AGENTS, *EXTRA_CASES]
-    for case in cases:
-        agent, _, _ = parse_case(case)
-        if agent not in AGENTS:
-            sys.exit(
-                f"curves.py: unknown agent {agent!r} in case {case!r}; agents: {', '.join(AGENTS)}"
-            )
+    for case in cases:  # every case resolvable on both tasks before anything runs
+        try:
+            agent, overrides, variant = parse_case(case)
+            for task in TASKS:
+                spec = load_spec(task)
+                agent_class(agent).resolve_params(spec, overrides)
+                resolve_variant(spec, variant)
+        except (UserError, ValueError) as exc:
+            parser.exit(2, f"curves.py: case {case!r}: {exc}\n")
     record(args.out, cases, {TASKS[0]: args.trials_pendulum, TASKS[1]: args.trials_arm})
 
 
