@@ -224,7 +224,10 @@ def main() -> None:
                 resolve_variant(spec, variant)
         except (UserError, ValueError) as exc:
             parser.exit(2, f"curves.py: case {case!r}: {exc}\n")
-    record(args.out, cases, {TASKS[0]: args.trials_pendulum, TASKS[1]: args.trials_arm})
+    try:
+        record(args.out, cases, {TASKS[0]: args.trials_pendulum, TASKS[1]: args.trials_arm})
+    except KeyboardInterrupt:
+        parser.exit(130, f"curves.py: interrupted; the cases written in {args.out} are whole\n")
 
 
 if __name__ == "__main__":
