@@ -30,12 +30,16 @@ from importlib.util import find_spec
 import numpy as np
 from scipy.linalg import lapack
 
+_PI, _TAU = np.pi, 2.0 * np.pi  # the constants of lrsel.rewards.wrap_angles_at
+
 __all__ = [
     "ENABLED",
     "KernelSet",
     "add_sq_dist",
     "llr_design",
     "llr_lstsq",
+    "transition_sample",
+    "store_sample",
     "smooth_scores",
     "rbf_exponents",
     "rbf_normalise",
@@ -223,10 +227,15 @@ _DGELSY = None
 
 
 @_jit
-def llr_lstsq(A, Aw, Yn, Yf, X, Y, idx, x, periodic, periods, scaling, jpvt, work, ints, rcond):
+def llr_lstsq(
+    A, Aw, Yn, Yf, X, Y, idx, x, periodic, periods, scaling, jpvt, work, ints, rcond, y, beta
+):
     """The least-squares fit of an LLR query: :func:`llr_design` into ``A`` and its copy
     ``Aw``, the neighbours' outputs ``Y[idx]`` into ``Yn`` and its copy ``Yf``, then
-    :func:`dgelsy` on ``(Aw, Yf)`` (solution in ``Yf[:n + 1]``); returns the rank."""
+    :func:`dgelsy` on ``(Aw, Yf)`` (solution ``coef`` in ``Yf[:n + 1]``); returns the rank.
+    At full rank also the intercept ``y = coef[n]`` and the slopes ``beta[:, :n] =
+    coef[:n]ᵀ W`` (:meth:`lrsel.llr.LocalLinearModel._fit`); ``beta[:, n]`` is left to the
+    caller (a BLAS gemv)."""
     _design_rows(A, X, idx, x, periodic, periods, scaling)
     for r in range(idx.shape[0]):
         row = idx[r]
@@ -237,7 +246,45 @@ def llr_lstsq(A, Aw, Yn, Yf, X, Y, idx, x, periodic, periods, scaling, jpvt, wor
             Yf[r, j] = Y[row, j]
     for j in range(jpvt.shape[0]):
         jpvt[j] = 0
-    return dgelsy(Aw, Yf, jpvt, rcond, work, ints)
+    rank = dgelsy(Aw, Yf, jpvt, rcond, work, ints)
+    n = x.shape[0]
+    if rank == n + 1:
+        for i in range(y.shape[0]):
+            y[i] = Yf[n, i]
+            for j in range(n):
+                beta[i, j] = Yf[j, i] * scaling[j]
+    return rank
+
+
+@_jit
+def transition_sample(x, y, s, a, s_next, wrapped):
+    """The process model's sample of ``s → s'`` under ``a``: ``x = [s; a]`` and
+    ``y = s' - s`` with the ``wrapped`` components taken to [-π, π) as ``(d + π) % 2π - π``
+    (:meth:`lrsel.process_model.ProcessModel.add`, :func:`lrsel.rewards.wrap_angles_at`)."""
+    n = s.shape[0]
+    for j in range(n):
+        x[j] = s[j]
+        d = s_next[j] - s[j]
+        if wrapped[j]:
+            d = (d + _PI) % _TAU - _PI
+        y[j] = d
+    for j in range(a.shape[0]):
+        x[n + j] = a[j]
+
+
+@_jit
+def store_sample(X, Y, score, Xw, xw_lin, lin, x, y, value, scaling, slot):
+    """Write sample ``(x, y)`` with score ``value`` into row ``slot`` of the memory, ``W x``
+    into ``Xw[slot]`` and its linear components ``lin`` into ``xw_lin``
+    (:meth:`lrsel.llr.SampleMemory._store`)."""
+    for j in range(x.shape[0]):
+        X[slot, j] = x[j]
+        Xw[slot, j] = x[j] * scaling[j]
+    for r in range(lin.shape[0]):
+        xw_lin[r] = Xw[slot, lin[r]]
+    for j in range(y.shape[0]):
+        Y[slot, j] = y[j]
+    score[slot] = value
 
 
 @_jit

@@ -182,7 +182,7 @@ class SampleMemory:
             return self.size
         if self.replacement == "oldest":
             return self._next
-        return int(np.argmin(self.score))
+        return int(self.score.argmin())  # np.argmin's call, without its wrapper
 
     def add(self, x: np.ndarray, y: np.ndarray, score: float = 0.0) -> int:
         """Store ``(x, y)`` (shapes ``(n,)``, ``(m,)``) with ``score``; returns its slot."""
@@ -194,12 +194,19 @@ class SampleMemory:
         """:meth:`add` on validated inputs."""
         self.writes += 1
         i = self.slot_for_new()
-        self.X[i] = x
-        self.Y[i] = y
-        self.score[i] = score
-        xw = x * self.scaling
-        self._Xw[i] = xw
-        xw_lin = xw.take(self._lin_idx) if self.any_periodic else xw
+        if kernels.ENABLED:  # the row writes, one call
+            xw_lin = np.empty(self._lin_idx.size)
+            kernels.store_sample(
+                self.X, self.Y, self.score, self._Xw, xw_lin, self._lin_idx, x, y, score,
+                self.scaling, i,
+            )  # fmt: skip
+        else:
+            self.X[i] = x
+            self.Y[i] = y
+            self.score[i] = score
+            xw = x * self.scaling
+            self._Xw[i] = xw
+            xw_lin = xw.take(self._lin_idx) if self.any_periodic else xw
         self._sqn[i] = xw_lin @ xw_lin  # periodic inputs are handled apart in nearest()
         if self.size < self.capacity:
             self.size += 1
@@ -284,7 +291,7 @@ class SampleMemory:
                 np.minimum(d, scratch, out=d)
                 d *= d
                 filled += d
-        return np.argpartition(dist, kk - 1)[:kk]
+        return dist.argpartition(kk - 1)[:kk]  # np.argpartition's call, without its wrapper
 
 
 class LlrFit:
@@ -450,8 +457,9 @@ class LocalLinearModel:
         idx = mem.nearest(x, self.k)
         K = idx.size
         coef = None
+        y, beta = np.empty(m), np.empty((m, n + 1))
         if K >= n + 1:  # plain least squares
-            A, Yn, coef, rank = self._lstsq(x, idx)
+            A, Yn, coef, rank = self._lstsq(x, idx, y, beta)
             status = "lstsq"
             if rank < n + 1:
                 coef = None
@@ -462,23 +470,25 @@ class LocalLinearModel:
             Ya = np.zeros((K + n, m), order="F")
             Ya[:K] = Yn
             coef, _ = self._gelsy(np.asfortranarray(np.vstack([A, self._ridge_rows])), Ya)
-        # coef (n + 1, m): rows 0..n-1 slopes per scaled input, row n intercept = ŷ(x)
-        y = coef[n].copy()
-        beta = np.empty((m, n + 1))
-        np.multiply(coef[:n].T, mem.scaling, out=beta[:, :n])  # ∂y/∂x = G W
+        # coef (n + 1, m): rows 0..n-1 slopes per scaled input, row n intercept = ŷ(x);
+        # the compiled full-rank fit has written y and the slopes already
+        if status != "lstsq" or not kernels.ENABLED:
+            y[:] = coef[n]
+            np.multiply(coef[:n].T, mem.scaling, out=beta[:, :n])  # ∂y/∂x = G W
         beta[:, n] = y - beta[:, :n] @ x
         resid = Yn - A @ coef if residuals else None
         return self._result(y, beta, idx, status, resid)
 
     def _lstsq(
-        self, x: np.ndarray, idx: np.ndarray
+        self, x: np.ndarray, idx: np.ndarray, y: np.ndarray, beta: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
         """``(A, Y[idx], coef, rank)`` of the neighbours' least-squares fit by ``dgelsy``:
         ``A`` (:meth:`_design`) and ``Y[idx]`` intact, ``coef`` ``(n + 1, m)``.
 
         The kernel path builds the system in reused scratch buffers and calls LAPACK from
-        the same compiled loop (:func:`lrsel.kernels.llr_lstsq`); buffers never leave
-        :meth:`_fit`.
+        the same compiled loop (:func:`lrsel.kernels.llr_lstsq`), which at full rank also
+        writes the intercept ``y`` and the slopes ``beta[:, :n]``; buffers never leave
+        :meth:`_fit`. The NumPy path leaves ``y`` and ``beta`` to :meth:`_fit`.
         """
         mem = self.memory
         p = self.input_dim + 1
@@ -487,7 +497,7 @@ class LocalLinearModel:
             A, Aw, Yn, Yf, jpvt, work, ints, rcond = bufs
             rank = kernels.llr_lstsq(
                 A, Aw, Yn, Yf, mem.X, mem.Y, idx, x, mem._periodic, mem.periods, mem.scaling,
-                jpvt, work, ints, rcond,
+                jpvt, work, ints, rcond, y, beta,
             )  # fmt: skip
             if ints[7] != 0:  # pragma: no cover - LAPACK argument errors only
                 raise RuntimeError(f"dgelsy failed with info={ints[7]}")
@@ -523,7 +533,7 @@ class LocalLinearModel:
         status: str,
         resid: np.ndarray | None,
     ) -> LlrFit:
-        blocks = tuple(beta[:, sl] for sl in self._slices) + (beta[:, self.input_dim],)
+        blocks = tuple([beta[:, sl] for sl in self._slices] + [beta[:, self.input_dim]])
         return LlrFit(y, beta, blocks, idx, status, resid)
 
     # -- public API --------------------------------------------------------------------

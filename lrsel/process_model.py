@@ -14,6 +14,7 @@ from typing import Literal
 
 import numpy as np
 
+from lrsel import kernels
 from lrsel.llr import LlrFit, LocalLinearModel, Replacement
 from lrsel.rewards import angle_periods, wrap_angles_at
 
@@ -189,14 +190,18 @@ class ProcessModel:
         The inputs are not checked again: the agents' critics have checked s and s', and a
         is the agent's own (finite, clipped) action.
         """
-        x = np.concatenate([s, a])
+        if kernels.ENABLED:
+            x, y = np.empty(self.n + self.m), np.empty(self.n)
+            kernels.transition_sample(x, y, s, a, s_next, self.periodic)
+        else:
+            x, y = np.concatenate([s, a]), self.increment(s, s_next)
         if self.selection is not None:
-            self.selection.observe(x, self.increment(s, s_next))
+            self.selection.observe(x, y)
             fit = None  # K or W may have changed since the fit
         y_hat = None
         if fit is not None and fit.residuals is not None:
             y_hat = fit.beta[:, :-1] @ x + fit.beta[:, -1]
-        self.llr._add(x, self.increment(s, s_next), fit, y_hat)
+        self.llr._add(x, y, fit, y_hat)
 
     def local(
         self, s: np.ndarray, a: np.ndarray
