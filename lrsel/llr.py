@@ -475,8 +475,8 @@ class LocalLinearModel:
         if status != "lstsq" or not kernels.ENABLED:
             y[:] = coef[n]
             np.multiply(coef[:n].T, mem.scaling, out=beta[:, :n])  # ∂y/∂x = G W
-        beta[:, n] = y - beta[:, :n] @ x
-        resid = Yn - A @ coef if residuals else None
+        beta[:, n] = y - beta[:, :n].dot(x)  # .dot: the BLAS call of @, with less overhead
+        resid = Yn - A.dot(coef) if residuals else None
         return self._result(y, beta, idx, status, resid)
 
     def _lstsq(

@@ -200,7 +200,7 @@ class ProcessModel:
             fit = None  # K or W may have changed since the fit
         y_hat = None
         if fit is not None and fit.residuals is not None:
-            y_hat = fit.beta[:, :-1] @ x + fit.beta[:, -1]
+            y_hat = fit.beta[:, :-1].dot(x) + fit.beta[:, -1]
         self.llr._add(x, y, fit, y_hat)
 
     def local(
