@@ -4,15 +4,20 @@
 
 A bit-identical speed-up can remove Python and NumPy overhead, but not the operations whose
 rounding the learning curves depend on and which are already single calls into compiled
-libraries: the neighbour selection of every LLR fit (NumPy ``argpartition``, whose order
-sets the rows of the fit), the fit itself (LAPACK ``dgelsy``), the distance product over the
-memory (BLAS ``gemv``) and the LU factorisations of the LSTD matrices (LAPACK ``getrf``).
+libraries:
+* the neighbour selection of every LLR fit (NumPy ``argpartition``, whose order sets the
+  rows of the fit), the fit itself (LAPACK ``dgelsy``) and the distance product over the
+  memory (BLAS ``gemv``);
+* the LSTD matrices' LU factorisations (LAPACK ``getrf``, also of the Woodbury capacitance
+  matrices), the solves with them (``getrs``) and the buffered rank-one terms added to A
+  (BLAS ``dgemm``);
+* the RBF profiles' exponentials (NumPy's ``exp``, whose last bit differs from libm's).
 For each agent on each task this counts those calls per control step in one repetition
 (seed 0, after a warm-up), times one call of each with the same shapes, and prints their
 sum per step, the zero agent's step (the environment alone) and the ratio the agent could
 reach if everything else cost nothing: ``env / (env + floor)``. Everything else the agent
-does (RBF features, NumPy's exp, small products) is left out, so the real ceiling is lower.
-CPU time, one thread.
+does (small products, the kernels' loops, the Python between them) is left out, so the real
+ceiling is lower. CPU time, one thread.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
 from collections import Counter  # noqa: E402
 
@@ -39,10 +45,31 @@ TASKS = ("pendulum-swingup", "arm-regulator")
 DEFAULT_AGENTS = ("vgbp-lstd", "vgbp-td", "vgbp-llr", "mlac", "vac-lstd", "nac-lstd", "sac")
 
 
+def _counting() -> list:
+    """Patch targets ``(owner, attribute, signature(args, kwargs) -> tuple)`` of the library
+    calls counted beside the LLR fits (looked up at call time by the blocks that use them)."""
+    from scipy.linalg import blas
+
+    from lrsel.features import rbf
+
+    return [
+        (scipy.linalg, "lu_factor", lambda a, k: ("getrf", a[0].shape[0])),
+        (lapack, "dgetrf", lambda a, k: ("getrf", a[0].shape[0])),
+        (scipy.linalg, "lu_solve", lambda a, k: ("getrs", a[0][0].shape[0], _cols(a[1]))),
+        (lapack, "dgetrs", lambda a, k: ("getrs", a[0].shape[0], _cols(a[2]))),
+        (blas, "dgemm", lambda a, k: ("dgemm", *a[1].shape, a[2].shape[1])),
+        (rbf, "_exp", lambda a, k: ("exp", *a[0].shape)),
+    ]
+
+
+def _cols(b: np.ndarray) -> int:
+    return 1 if b.ndim == 1 else b.shape[1]
+
+
 def count_calls(task: str, agent: str, trials: int) -> tuple[Counter, int, float]:
     """(calls by signature, control steps, CPU s) of one repetition of ``agent``."""
     calls: Counter = Counter()
-    fit, lu_factor, getrf = LocalLinearModel._fit, scipy.linalg.lu_factor, lapack.dgetrf
+    fit = LocalLinearModel._fit
 
     def counted_fit(self, x, residuals=False):
         mem = self.memory
@@ -54,25 +81,27 @@ def count_calls(task: str, agent: str, trials: int) -> tuple[Counter, int, float
             calls["dgelsy", k, mem.input_dim + 1, mem.output_dim] += 1
         return fit(self, x, residuals)
 
-    def counted_lu(a, *args, **kwargs):
-        calls["getrf", a.shape[0]] += 1
-        return lu_factor(a, *args, **kwargs)
+    def counted(fn, signature):
+        def call(*args, **kwargs):
+            calls[signature(args, kwargs)] += 1
+            return fn(*args, **kwargs)
 
-    def counted_getrf(a, *args, **kwargs):
-        calls["getrf", a.shape[0]] += 1
-        return getrf(a, *args, **kwargs)
+        return call
 
     params = agent_class(agent).resolve_params(load_spec(task))
     config = RunConfig(task, agent, params, trials=trials, seed=0)
+    patches = [(owner, name, getattr(owner, name), sig) for owner, name, sig in _counting()]
     LocalLinearModel._fit = counted_fit
-    scipy.linalg.lu_factor, lapack.dgetrf = counted_lu, counted_getrf
+    for owner, name, fn, sig in patches:
+        setattr(owner, name, counted(fn, sig))
     try:
         t0 = time.process_time()
         rows = repetition(config, 0).rows
         cpu = time.process_time() - t0
     finally:
         LocalLinearModel._fit = fit
-        scipy.linalg.lu_factor, lapack.dgetrf = lu_factor, getrf
+        for owner, name, fn, _ in patches:
+            setattr(owner, name, fn)
     return calls, sum(int(r[3]) for r in rows), cpu
 
 
@@ -124,8 +153,24 @@ def cost(signature: tuple, rng: np.random.Generator) -> float:
             solve(Aw, Yw, jpvt, rcond, work, ints)
 
         return per_call(call)
-    (n,) = shape
+    if kind == "exp":
+        Q, E = -rng.random(shape), np.empty(shape)
+        return per_call(lambda: np.exp(Q, E))
+    if kind == "dgemm":  # the flush: A += Uᵀ E with U, E (m, n), as the LSTD systems call it
+        m, n, _ = shape
+        from scipy.linalg import blas
+
+        U, E, A = rng.random((m, n)), rng.random((m, n)), rng.random((n, n))
+        return per_call(
+            lambda: blas.dgemm(1.0, U, E, beta=1.0, c=A.T, trans_a=1, overwrite_c=1),
+            number=max(3, 30000 // n),
+        )
+    n = shape[0]
     A = np.asfortranarray(rng.random((n, n)) + n * np.eye(n))
+    if kind == "getrs":
+        lu, piv, _ = lapack.dgetrf(A)
+        b = rng.random((n, shape[1])) if shape[1] > 1 else rng.random(n)
+        return per_call(lambda: lapack.dgetrs(lu, piv, b, trans=1))
     return per_call(lambda: lapack.dgetrf(A), number=max(3, 3000 // n))
 
 
@@ -134,17 +179,26 @@ def main() -> None:
     parser.add_argument("--agents", default=",".join(DEFAULT_AGENTS))
     parser.add_argument("--trials", type=int, default=20)
     args = parser.parse_args()
+    try:
+        report(args.agents.split(","), args.trials)
+    except KeyboardInterrupt:
+        print("bench_floors: interrupted (the rows above are complete)", file=sys.stderr)
+        raise SystemExit(130) from None
+
+
+def report(agents: list[str], trials: int) -> None:
+    """One row per task and agent (see the module docstring)."""
     rng = np.random.default_rng(0)
     costs: dict[tuple, float] = {}
     print(f"{'task':<18} {'agent':<10} {'agent+env':>10} {'env':>7} {'floor':>7} "
           f"{'ratio now':>9} {'ceiling':>8}  floor by operation (µs per step)")  # fmt: skip
     for task in TASKS:
         count_calls(task, "zero", 2)  # warm-up: compiled kernels, caches
-        _, steps, cpu = count_calls(task, "zero", args.trials)
+        _, steps, cpu = count_calls(task, "zero", trials)
         env = cpu / steps
-        for agent in args.agents.split(","):
+        for agent in agents:
             count_calls(task, agent, 2)
-            calls, steps, cpu = count_calls(task, agent, args.trials)
+            calls, steps, cpu = count_calls(task, agent, trials)
             parts: Counter = Counter()
             for sig, n in calls.items():
                 if sig not in costs:

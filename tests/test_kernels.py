@@ -20,6 +20,7 @@ from lrsel.critics import LstdCritic
 from lrsel.experiment import RunConfig, run_repetition
 from lrsel.features import RbfGrid
 from lrsel.llr import LocalLinearModel
+from lrsel.process_model import ProcessModel
 from lrsel.spec import load_spec
 
 RNG = np.random.default_rng(18)
@@ -127,6 +128,39 @@ def test_llr_arm_process_model_matches_reference(monkeypatch, loops):
     make, run = llr_session(None, 6, 4, 120, 80, "redundancy", X, Q)
     got, ref = both_paths(monkeypatch, make, run)
     assert_identical(got, ref)
+
+
+@pytest.mark.parametrize("auto", [(), ("k",)])
+def test_process_model_samples_match_reference(monkeypatch, loops, auto):
+    # pendulum-like transitions, a fifth of them across θ = ±π (s' − s is wrapped), more
+    # than the capacity (replacement by the redundancy rule), each stored with the fit made
+    # at s for a query action, as VGBP does; with and without online selection of K
+    n = 300
+    S = np.column_stack([RNG.uniform(-math.pi, math.pi, n), RNG.uniform(-8, 8, n)])
+    S[::5, 0] = RNG.choice([-1, 1], size=S[::5].shape[0]) * (math.pi - 1e-3)
+    A = RNG.uniform(-3, 3, size=(n, 1))
+    S2 = S + RNG.normal(scale=[0.05, 0.3], size=(n, 2))
+    S2[:, 0] = (S2[:, 0] + math.pi) % (2 * math.pi) - math.pi  # the measured, wrapped θ'
+
+    def make():
+        return ProcessModel(2, 1, 120, 10, [1.0, 0.1, 1.0], [True, False], auto=auto,
+                            select_every=40)  # fmt: skip
+
+    def run(model):
+        out = []
+        for s, a, s2 in zip(S, A, S2, strict=True):
+            fit = model.local(s, np.zeros(1))[3]
+            model.add(s, a, s2, fit)
+            out.append(fit_fields(fit))
+        mem = model.llr.memory
+        out.append((mem.X, mem.Y, mem.score, mem._Xw, mem._sqn, model.llr.k))
+        return out
+
+    got, ref = both_paths(monkeypatch, make, run)
+    assert_identical(got, ref)
+    Y = ref[-1][1]
+    assert np.abs(Y[:, 0]).max() <= math.pi  # increments wrapped
+    assert np.abs(Y[:, 0]).max() < 0.5  # ... to the short way round, across the wrap too
 
 
 def test_llr_k_equal_to_size_and_design_matrix(monkeypatch, loops):
