@@ -40,6 +40,7 @@ __all__ = [
     "llr_lstsq",
     "transition_sample",
     "store_sample",
+    "move_rows",
     "smooth_scores",
     "rbf_exponents",
     "rbf_normalise",
@@ -285,6 +286,37 @@ def store_sample(X, Y, score, Xw, xw_lin, lin, x, y, value, scaling, slot):
     for j in range(y.shape[0]):
         Y[slot, j] = y[j]
     score[slot] = value
+
+
+@_jit
+def move_rows(Y, idx, step, low, high, size):
+    """``Y[idx] = clip(Y[idx] + step, low, high)`` (``step``, ``low``, ``high`` of shape
+    ``(m,)``), every new row computed from the rows before the write, as NumPy's fancy
+    assignment does; the clip is :func:`lrsel.arrays.clip`'s ``minimum(maximum(·, low),
+    high)`` with NaN propagating. False, and nothing written, if an index is outside
+    ``[0, size)`` (:meth:`lrsel.llr.SampleMemory.move_outputs`)."""
+    K, m = idx.shape[0], Y.shape[1]
+    for r in range(K):
+        if idx[r] < 0 or idx[r] >= size:
+            return False
+    new = np.empty((K, m))
+    for r in range(K):
+        i = idx[r]
+        for j in range(m):
+            v = Y[i, j] + step[j]
+            if v == v:
+                lo = low[j]
+                if lo != lo or lo > v:
+                    v = lo
+            if v == v:
+                hi = high[j]
+                if hi != hi or hi < v:
+                    v = hi
+            new[r, j] = v
+    for r in range(K):
+        for j in range(m):
+            Y[idx[r], j] = new[r, j]
+    return True
 
 
 @_jit

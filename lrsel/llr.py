@@ -75,6 +75,11 @@ __all__ = ["SampleMemory", "LocalLinearModel", "LlrFit"]
 Replacement = Literal["redundancy", "oldest"]
 
 
+def _is_vector(x, m: int) -> bool:
+    """Whether ``x`` is a float64 array of shape ``(m,)`` (a bound the kernels take)."""
+    return type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (m,)
+
+
 class SampleMemory:
     """Preallocated store of N input-output samples with a replacement rule.
 
@@ -248,9 +253,17 @@ class SampleMemory:
                 clip(rows, *bounds, out=rows)
             return
         idx = np.asarray(indices, dtype=np.intp)
+        m = self.output_dim
+        if kernels.ENABLED and weights is None and bounds is not None and inc.shape == (m,):
+            low, high = bounds  # MLAC's actor write: the box as (m,) arrays
+            if _is_vector(low, m) and _is_vector(high, m):
+                if not kernels.move_rows(self.Y, idx, inc, low, high, self.size):
+                    raise ValueError(
+                        f"indices: expected stored slots in [0, {self.size}), got {idx}"
+                    )
+                return
         if idx.size and (idx.min() < 0 or idx.max() >= self.size):
             raise ValueError(f"indices: expected stored slots in [0, {self.size}), got {idx}")
-        m = self.output_dim
         step = inc if inc.shape == (m,) else np.broadcast_to(inc, (m,))
         new = self.Y[idx] + (step if weights is None else np.multiply.outer(weights, step))
         if bounds is not None:

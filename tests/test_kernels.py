@@ -163,6 +163,44 @@ def test_process_model_samples_match_reference(monkeypatch, loops, auto):
     assert np.abs(Y[:, 0]).max() < 0.5  # ... to the short way round, across the wrap too
 
 
+def test_memory_row_writes_match_reference(monkeypatch, loops):
+    # MLAC's actor write: Y[idx] = clip(Y[idx] + Δ) with the box as arrays; repeated slots
+    # (each gets Δ once, from the row before the write), NaN outputs and a NaN bound,
+    # values far outside the box; a slot past the stored ones is refused with nothing written
+    Y0 = RNG.normal(scale=3.0, size=(30, 2))
+    steps = RNG.normal(scale=2.0, size=(40, 2))
+    indices = [RNG.integers(0, 25, size=RNG.integers(0, 12)) for _ in range(40)]
+    indices[5] = np.array([4, 4, 9, 4])
+    low, high = np.array([-1.0, -2.0]), np.array([1.5, np.inf])
+    bounds = [(low, high)] * 39 + [(low, np.array([1.5, np.nan]))]
+
+    def make():
+        from lrsel.llr import SampleMemory
+
+        mem = SampleMemory(30, 1, 2)
+        for y in Y0[:25]:
+            mem.add(np.zeros(1), y)
+        mem.Y[3, 1] = np.nan  # (add refuses it; an owner's write may produce one)
+        return mem
+
+    def run(mem):
+        out = []
+        for idx, step, b in zip(indices, steps, bounds, strict=True):
+            mem.move_outputs(step, idx, bounds=b)
+            out.append(mem.Y.copy())
+        with pytest.raises(ValueError, match="stored slots"):
+            mem.move_outputs(steps[0], np.array([2, 25]), bounds=(low, high))
+        out.append(mem.Y.copy())
+        return out
+
+    got, ref = both_paths(monkeypatch, make, run)
+    assert_identical(got, ref)
+    final = ref[-2]
+    assert np.isnan(final[3, 1])
+    assert (final[:25, 0] >= -1.0).all() and (final[:25, 0] <= 1.5).all()
+    np.testing.assert_array_equal(ref[-1], final)  # the refused write changed nothing
+
+
 def test_llr_k_equal_to_size_and_design_matrix(monkeypatch, loops):
     X = RNG.uniform(-3, 3, size=(10, 3))
 
@@ -255,7 +293,12 @@ def test_learning_curves_identical_with_and_without_kernels(monkeypatch, task, a
 
 # the agent whose first trial runs a kernel, where it is not vgbp-lstd; td_step and
 # lstd_record are called by the blocks but are not in __all__
-KERNEL_USERS = {"llr_design": "vgbp-llr", "td_step": "vgbp-td", "lstd_record": "vac-lstd"}
+KERNEL_USERS = {
+    "llr_design": "vgbp-llr",
+    "td_step": "vgbp-td",
+    "lstd_record": "vac-lstd",
+    "move_rows": "mlac",
+}
 
 
 @pytest.mark.parametrize("name", KERNELS + ["td_step", "lstd_record"])
