@@ -1,5 +1,7 @@
-"""Control steps per second of every registered agent learning on both tasks, beside the
-environment alone (the zero agent) and bare ``mujoco.mj_step``, measured in the same run.
+"""Control steps per second of every registered agent on both tasks, beside the env alone.
+
+Each agent learns on each task beside the environment alone (the zero agent) and bare
+``mujoco.mj_step``, all measured in the same run.
 
 Sections (all single-threaded BLAS, as in the runner's workers):
 
@@ -43,6 +45,7 @@ import numpy as np  # noqa: E402
 
 from lrsel.agents import AGENTS, agent_class  # noqa: E402
 from lrsel.critics import LstdCritic  # noqa: E402
+from lrsel.errors import UserError  # noqa: E402
 from lrsel.experiment import RunConfig, run_repetition  # noqa: E402
 from lrsel.features import RbfGrid  # noqa: E402
 from lrsel.spec import load_spec  # noqa: E402
@@ -53,6 +56,7 @@ except ImportError:
     KERNELS = None
 
 TASKS = ("pendulum-swingup", "arm-regulator")
+SECTIONS = ("agents", "full", "lstd2401", "threads")
 
 
 class Rate(NamedTuple):
@@ -113,8 +117,12 @@ def agent_cases(only: list[str] | None = None) -> list[tuple[str, str, dict[str,
         for entry in only:
             name, *sets = entry.split(":")
             if name not in AGENTS:
-                sys.exit(f"--agents: unknown agent {name!r}; agents: {', '.join(AGENTS)}")
+                raise UserError(f"unknown agent {name!r}; agents: {', '.join(AGENTS)}")
+            if not all("=" in kv for kv in sets):
+                raise UserError(f"{entry!r}: expected name or name:key=value[:key=value]")
             over = dict(kv.split("=", 1) for kv in sets)
+            for task in TASKS:  # a bad override fails here, before anything runs
+                agent_class(name).resolve_params(load_spec(task), over)
             if (name, over) not in chosen:
                 chosen.append((name, over))
     return [(task, name, over) for task in TASKS for name, over in chosen]
@@ -124,12 +132,11 @@ def label(agent: str, overrides: dict[str, str]) -> str:
     return agent + "".join(f" {k}={v}" for k, v in overrides.items())
 
 
-def bench_agents(trials: int, repeats: int, only: list[str] | None = None) -> None:
+def bench_agents(trials: int, repeats: int, cases: list[tuple[str, str, dict[str, str]]]) -> None:
     print(
         f"\n## agents: {trials} trials per case, best of {repeats} interleaved rounds; 'paired':"
         " median over rounds of the CPU ratio to a zero-agent run made just before the case"
     )
-    cases = agent_cases(only)
     best: dict[tuple, Rate] = {}
     paired: dict[tuple, list[float]] = {}
     physics: dict[str, float] = {}
@@ -274,10 +281,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=40, help="trials per agent measurement")
     parser.add_argument("--repeats", type=int, default=3, help="best of this many rounds")
-    parser.add_argument("--full-run-trials", type=int, default=200)
     parser.add_argument(
-        "--sections", default="agents,full,lstd2401,threads", help="comma-separated sections"
+        "--full-run-trials", type=int, default=200, help="trials of the full-run section"
     )
+    parser.add_argument("--sections", default=",".join(SECTIONS), help="comma-separated sections")
     parser.add_argument(
         "--agents",
         default=None,
@@ -285,8 +292,20 @@ def main() -> None:
         "(e.g. sac,sac:critic=lstd); the zero agent is always included (default: every agent)",
     )
     args = parser.parse_args()
-    only = None if args.agents is None else args.agents.split(",")
     sections = args.sections.split(",")
+    unknown = sorted(set(sections) - set(SECTIONS))
+    if unknown:
+        parser.exit(
+            2, f"--sections: unknown {', '.join(unknown)}; sections: {', '.join(SECTIONS)}\n"
+        )
+    if args.trials < 2 or args.repeats < 1:
+        parser.exit(
+            2, f"--trials must be >= 2 and --repeats >= 1, got {args.trials}, {args.repeats}\n"
+        )
+    try:
+        cases = agent_cases(None if args.agents is None else args.agents.split(","))
+    except (UserError, ValueError) as exc:
+        parser.exit(2, f"--agents: {exc}\n")
     print(
         f"numba kernels: {'absent' if KERNELS is None else 'on' if KERNELS else 'off'}; "
         f"OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}; "
@@ -296,7 +315,7 @@ def main() -> None:
     steps_per_second("pendulum-swingup", "vgbp-lstd", 2)
     steps_per_second("arm-regulator", "vgbp-lstd", 2)
     if "agents" in sections:
-        bench_agents(args.trials, args.repeats, only)
+        bench_agents(args.trials, args.repeats, cases)
     if "full" in sections:
         bench_full_run(args.full_run_trials, args.repeats)
     if "lstd2401" in sections:

@@ -37,6 +37,7 @@ from scipy.linalg import lapack  # noqa: E402
 
 from lrsel import kernels  # noqa: E402
 from lrsel.agents import agent_class  # noqa: E402
+from lrsel.errors import UserError  # noqa: E402
 from lrsel.experiment import RunConfig, repetition  # noqa: E402
 from lrsel.llr import LocalLinearModel  # noqa: E402
 from lrsel.spec import load_spec  # noqa: E402
@@ -176,11 +177,21 @@ def cost(signature: tuple, rng: np.random.Generator) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--agents", default=",".join(DEFAULT_AGENTS))
-    parser.add_argument("--trials", type=int, default=20)
+    parser.add_argument(
+        "--agents", default=",".join(DEFAULT_AGENTS), help="comma-separated registered agents"
+    )
+    parser.add_argument("--trials", type=int, default=20, help="trials per measured run")
     args = parser.parse_args()
+    agents = args.agents.split(",")
+    if args.trials < 1:
+        parser.exit(2, f"bench_floors: --trials must be >= 1, got {args.trials}\n")
+    for agent in agents:  # every name known before anything runs
+        try:
+            agent_class(agent)
+        except UserError as exc:
+            parser.exit(2, f"bench_floors: {exc}\n")
     try:
-        report(args.agents.split(","), args.trials)
+        report(agents, args.trials)
     except KeyboardInterrupt:
         print("bench_floors: interrupted (the rows above are complete)", file=sys.stderr)
         raise SystemExit(130) from None

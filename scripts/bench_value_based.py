@@ -1,5 +1,7 @@
-"""Steps per CPU second of sarsa and q-learning beside the zero agent, interleaved in one
-process (issue 18; the measure of ``scripts/bench_agents.py``'s ``steps_per_second``).
+"""Steps per CPU second of sarsa and q-learning beside the zero agent, in one process.
+
+The cases are interleaved (issue 18; the measure of ``scripts/bench_agents.py``'s
+``steps_per_second``).
 
     nice -n 5 env PYTHONPATH=$PWD python scripts/bench_value_based.py [--trials 20] [--repeats 2]
 """

@@ -1,5 +1,6 @@
-"""Compute the optimal-control references of every task (nominal variant unless given) and
-print them as the Markdown table of docs/results/references.md.
+"""Compute the optimal-control references of every task and print their Markdown table.
+
+The nominal variant unless one is given; the table is that of docs/results/references.md.
 
     python scripts/compute_references.py [--variant V] [--out DIR] [--force] [--ship] [TASK ...]
 

@@ -1,6 +1,7 @@
-"""Render the README's pictures of the tasks: one frame of each task from its model's fixed
-camera, part-way through the shipped optimal-control reference trial (the pendulum
-swinging up, the arm on its way from the first corner to the centre).
+"""Render the README's pictures of the tasks from their models' fixed cameras.
+
+One frame of each task, part-way through the shipped optimal-control reference trial (the
+pendulum swinging up, the arm on its way from the first corner to the centre).
 
     MUJOCO_GL=egl python scripts/render_readme_frames.py [--out docs/images]
 """

@@ -1,5 +1,6 @@
-"""Parameter sensitivity and tuning effort of every registered agent on the pendulum, and
-docs/results/sensitivity.md.
+"""Parameter sensitivity and tuning effort of every registered agent on the pendulum.
+
+The results are written to docs/results/sensitivity.md.
 
 One one-at-a-time sweep per agent (``lrsel.sweep``; the thesis' design: each parameter varied
 alone around the task file's tuned values) over the parameters the thesis studied (section

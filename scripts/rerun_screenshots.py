@@ -1,5 +1,6 @@
-"""The README's pictures of the rerun view, taken by rerun's own (headless) viewer from real
-recordings of the README's commands.
+"""The README's pictures of the rerun view, taken by rerun's own (headless) viewer.
+
+They are taken from real recordings of the README's commands.
 
 For each task: ``lrsel run TASK --agent A --trials N --rerun FILE.rrd`` (the command a user
 runs), then ``lrsel.inspect.snapshot`` opens the file in the installed viewer, puts the
