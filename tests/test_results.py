@@ -389,12 +389,17 @@ def test_loader_round_trip(tmp_path):
 
 
 def test_loader_to_pandas(tmp_path):
-    pd = pytest.importorskip("pandas")
+    import pandas as pd
+
     from lrsel.results import load_run
 
     write_run(tmp_path / "r", RunConfig(PEND, "zero", {}, trials=2))
     df = load_run(tmp_path / "r", format="pandas")
+    rows = load_run(tmp_path / "r")
     assert isinstance(df, pd.DataFrame) and list(df["trial"]) == [1, 2]
+    assert list(df.columns) == list(rows[0])  # the rows' columns, in their order
+    for column in ("return", "trial"):
+        assert df[column].tolist() == [r[column] for r in rows]
 
 
 def t_interval(x: np.ndarray) -> tuple[float, float]:
