@@ -501,18 +501,7 @@ def test_sensitivity_of_a_folder_that_is_no_sweep_is_one_line(tmp_path, capsys):
 LEARNING = ("trial", "return", "discounted_return", "steps", "terminated", "success")
 
 
-def _has_greedy_evaluation() -> bool:
-    import dataclasses
-
-    from lrsel.experiment import RunConfig
-
-    return "eval_trials" in {f.name for f in dataclasses.fields(RunConfig)}
-
-
 @pytest.mark.slow
-@pytest.mark.skipif(
-    not _has_greedy_evaluation(), reason="greedy evaluation lands with the results branch"
-)
 def test_a_sweep_with_greedy_evaluation_fills_the_greedy_columns_and_keeps_the_curves(tmp_path):
     grid = {"lam": ["0", "0.6"]}
     plain = Sweep(PEND, ("vgbp-lstd",), grid=grid, reps=2, trials=3, seed=4)
