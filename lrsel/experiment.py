@@ -48,7 +48,7 @@ from lrsel.agents import agent_class
 from lrsel.domains import domain_of
 from lrsel.errors import RepetitionFailed, UserError
 from lrsel.loading import load
-from lrsel.records import package_versions
+from lrsel.records import machine_description, package_versions
 from lrsel.spec import load_spec
 from lrsel.threads import single_threaded_blas
 from lrsel.variants import EFFECTS, describe_variant, resolve_variant
@@ -656,5 +656,6 @@ def run_config_record(config: RunConfig, rep: int) -> dict[str, Any]:
         "seed_derivation": "SeedSequence(seed, spawn_key=(rep,)).spawn(2) -> (environment, "
         "agent); greedy evaluations: SeedSequence(seed, spawn_key=(rep, 2))",
         "versions": package_versions(),
+        "machine": machine_description(),
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }

@@ -124,3 +124,47 @@ def package_versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             versions[name] = "not installed"
     return versions
+
+
+def machine_description() -> dict[str, str]:
+    """What decides a result's last bits besides the package versions: the CPU, the SIMD
+    targets NumPy dispatches to on it and the kernels each loaded OpenBLAS chose.
+
+    NumPy picks its loops (``exp``, reductions, ``argpartition``) by the CPU's instruction
+    set at import (``X86_V3`` = AVX2, ``X86_V4`` = AVX-512) and OpenBLAS its kernels by CPU
+    model; the rounding differs between them, so the same seed gives the same curve bit for
+    bit only where these match. Both honour their switches (``NPY_DISABLE_CPU_FEATURES``,
+    ``OPENBLAS_CORETYPE``), which is what is reported: the kernels in use, not the CPU's
+    capabilities.
+    """
+    import numpy as np
+    import scipy.linalg  # noqa: F401 - loads SciPy's OpenBLAS, so that it is listed
+    from threadpoolctl import threadpool_info
+
+    try:
+        simd = np.show_config(mode="dicts")["SIMD Extensions"]
+        targets = " ".join(simd["baseline"] + simd["found"])
+    except (KeyError, TypeError):  # a NumPy without the introspection dict
+        targets = "unknown"
+    blas = [
+        f"{lib.get('internal_api')} {lib.get('version')} {lib.get('architecture', '')}".strip()
+        + f" ({Path(lib.get('filepath', '')).parent.name})"
+        for lib in threadpool_info()
+        if lib.get("user_api") == "blas"
+    ]
+    return {
+        "cpu": _cpu_model(),
+        "numpy_simd": targets,
+        "blas": "; ".join(sorted(blas)) or "none loaded",
+    }
+
+
+def _cpu_model() -> str:
+    """The CPU's model name (Linux: /proc/cpuinfo), else what ``platform`` knows."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"

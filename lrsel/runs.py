@@ -65,6 +65,7 @@ from lrsel.records import (
     atomic_write_bytes,
     check_writable,
     json_text,
+    machine_description,
     package_versions,
     strict,
     write_csv,
@@ -279,6 +280,7 @@ def claim_folder(out: Path, fingerprint: str, configuration: dict[str, Any]) -> 
             "configuration": configuration,
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "versions": package_versions(),
+            "machine": machine_description(),
         }
         write_json(out / RECORD, record)
 

@@ -89,6 +89,12 @@ def test_run_writes_resolved_configuration(tmp_path):
     assert config["agent"] == {"name": "zero", "params": {}}
     assert config["seed"] == 0
     assert {"mujoco", "dm-control", "numpy", "python"} <= set(config["versions"])
+    # the kernels that decide the last bits (lrsel.records.machine_description), per
+    # repetition (a folder may be continued on another machine) and for the folder
+    run_record = json.loads((tmp_path / "r" / "run.json").read_text())
+    for record in (config, run_record):
+        assert set(record["machine"]) == {"cpu", "numpy_simd", "blas"}
+        assert "openblas" in record["machine"]["blas"]
     with open(tmp_path / "r" / "rep-000.csv") as f:
         rows = list(csv.DictReader(f))
     # The zero policy leaves the arm in its corners: 200 steps of −(200+50) − per step each.
