@@ -18,6 +18,12 @@ time left out), the evaluation rows, the greedy actions, the reloaded trial's ro
 actor's parameters and V on a 9×9 grid of the first two state components (where the agent
 has them). Written to a temporary file, then renamed. About 10 minutes for the default
 cases on one core of a slow host.
+
+Compare recordings made on one machine. NumPy and OpenBLAS choose their kernels by the CPU
+(AVX2 or AVX-512 loops, OpenBLAS core types) and round differently in each: with NumPy's
+AVX-512 loops switched off (``NPY_DISABLE_CPU_FEATURES=X86_V4``) 9 of 10 RBF and LLR
+agent cases tried gave other curves, most from the first trial on. ``record`` writes the
+recording machine's kernels to ``machine.json``; ``compare`` says first when they differ.
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import json  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -43,6 +50,7 @@ from lrsel.experiment import (  # noqa: E402
     new_agent,
     repetition,
 )
+from lrsel.records import machine_description, write_json  # noqa: E402
 from lrsel.spec import load_spec  # noqa: E402
 from lrsel.variants import resolve_variant  # noqa: E402
 
@@ -51,6 +59,7 @@ EXTRA_CASES = ("vgbp-lstd:action_form=next_state", "sac:critic=lstd", "vgbp-lstd
 SEED = 3
 _WALL = ROW_COLUMNS.index("wall_s")
 _NUMBER = (int, float, np.number, np.bool_)
+MACHINE = "machine.json"  # lrsel.records.machine_description() of the recording process
 
 
 class GreedyActions(RunObserver):
@@ -133,6 +142,7 @@ def run_case(task: str, case: str, trials: int) -> dict[str, np.ndarray]:
 
 def record(out_dir: Path, cases: list[str], trials: dict[str, int]) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
+    write_json(out_dir / MACHINE, machine_description())
     for task in TASKS:
         for case in cases:
             path = out_dir / f"{task}--{case}.npz"
@@ -157,8 +167,27 @@ def _same(x: np.ndarray, y: np.ndarray) -> bool:
     return x.shape == y.shape and np.array_equal(x, y, equal_nan=x.dtype.kind == "f")
 
 
+def _machine(folder: Path) -> dict[str, str]:
+    """The folder's machine description, ``{}`` if it was recorded without one."""
+    path = folder / MACHINE
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
 def compare(before: Path, after: Path) -> int:
-    """Print one line per recorded case; 1 if any case differs or is missing, else 0."""
+    """Print one line per recorded case; 1 if any case differs or is missing, else 0.
+
+    First, if the two folders were recorded with other CPU kernels (``machine.json``), a
+    line saying so: then a difference need not come from the code.
+    """
+    machines = [_machine(before), _machine(after)]
+    if machines[0] != machines[1]:
+        what = [
+            f"{k} {machines[0].get(k, '?')!r} vs {machines[1].get(k, '?')!r}"
+            for k in sorted(set(machines[0]) | set(machines[1]))
+            if machines[0].get(k) != machines[1].get(k)
+        ]  # fmt: skip
+        print(f"recorded with other CPU kernels ({'; '.join(what)}): their rounding differs, "
+              "so differences below need not come from the code")  # fmt: skip
     bad = 0
     for path in sorted(before.glob("*.npz")):
         other = after / path.name

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -55,3 +56,30 @@ def test_bench_floors_refuses_bad_input_before_running(args: list[str], names: l
     assert proc.stdout == ""  # the table's header would come first
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert all(n in proc.stderr for n in names), proc.stderr
+
+
+def test_curves_compare_says_when_the_recordings_used_other_cpu_kernels(tmp_path: Path):
+    """Recordings made with other NumPy SIMD loops round differently; compare says so before
+    the cases, and two recordings of one tree on one machine are identical (exit 0)."""
+    import numpy as np
+
+    found = np.show_config(mode="dicts")["SIMD Extensions"]["found"]
+    assert found, "NumPy dispatches to AVX2 at least on the machines lrsel targets"
+    other = {"NPY_DISABLE_CPU_FEATURES": found[-1]}
+    small = ["--cases", "zero,sac", "--trials-pendulum", "2", "--trials-arm", "1"]
+    for name, env in (("a", {}), ("b", {}), ("other", other)):
+        proc = subprocess.run(
+            [sys.executable, str(Path(__file__).parents[1] / "scripts" / "curves.py"),
+             "record", str(tmp_path / name), *small],
+            capture_output=True, text=True, timeout=300, env={**os.environ, **env},
+        )  # fmt: skip
+        assert proc.returncode == 0, proc.stderr
+    same = _run("curves.py", "compare", str(tmp_path / "a"), str(tmp_path / "b"))
+    assert same.returncode == 0, same.stdout
+    lines = same.stdout.splitlines()
+    assert len(lines) == 4 and all(" identical (" in line for line in lines), same.stdout
+    mixed = _run("curves.py", "compare", str(tmp_path / "a"), str(tmp_path / "other"))
+    first = mixed.stdout.splitlines()[0]
+    assert first.startswith("recorded with other CPU kernels ("), mixed.stdout
+    assert "numpy_simd" in first and found[-1] in first, first
+    assert len(mixed.stdout.splitlines()) == 5, mixed.stdout  # and one line per case
