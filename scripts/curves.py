@@ -180,9 +180,13 @@ def compare(before: Path, after: Path) -> int:
     line saying so: then a difference need not come from the code.
     """
     machines = [_machine(before), _machine(after)]
-    if machines[0] != machines[1]:
+    missing = [str(d) for d, m in zip((before, after), machines, strict=True) if not m]
+    if missing:
+        print(f"no {MACHINE} in {' and '.join(missing)} (recorded by an older curves.py): "
+              "whether both used the same CPU kernels is not known")  # fmt: skip
+    elif machines[0] != machines[1]:
         what = [
-            f"{k} {machines[0].get(k, '?')!r} vs {machines[1].get(k, '?')!r}"
+            f"{k} {machines[0].get(k)!r} vs {machines[1].get(k)!r}"
             for k in sorted(set(machines[0]) | set(machines[1]))
             if machines[0].get(k) != machines[1].get(k)
         ]  # fmt: skip

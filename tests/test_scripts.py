@@ -83,3 +83,6 @@ def test_curves_compare_says_when_the_recordings_used_other_cpu_kernels(tmp_path
     assert first.startswith("recorded with other CPU kernels ("), mixed.stdout
     assert "numpy_simd" in first and found[-1] in first, first
     assert len(mixed.stdout.splitlines()) == 5, mixed.stdout  # and one line per case
+    (tmp_path / "other" / "machine.json").unlink()  # as recorded by an older curves.py
+    older = _run("curves.py", "compare", str(tmp_path / "a"), str(tmp_path / "other"))
+    assert older.stdout.startswith(f"no machine.json in {tmp_path / 'other'} "), older.stdout
