@@ -40,6 +40,8 @@ class QuadraticReward:
     Works on one transition (s of shape (n,), a of shape (m,)) or a batch (leading axis).
     """
 
+    _periodic_index: list[int] | None = None  # set in __init__; None in older pickles
+
     def __init__(
         self,
         Q: np.ndarray,
@@ -52,17 +54,27 @@ class QuadraticReward:
         self.periodic = np.asarray(periodic, dtype=bool)
         self.termination = termination
         self._term_index = list(termination.state_index) if termination else []
+        self._periodic_index = np.flatnonzero(self.periodic).tolist()
 
     @classmethod
     def from_spec(cls, spec: TaskSpec) -> QuadraticReward:
         return cls(spec.reward_Q, spec.reward_P, spec.periodic, spec.termination)
 
     def wrap(self, s: np.ndarray) -> np.ndarray:
-        """``s`` with its periodic components wrapped to [−π, π)."""
-        if not self.periodic.any():
+        """``s`` with its periodic components wrapped to [−π, π) (a new array; ``s`` itself
+        when nothing is periodic). The operations of :func:`wrap_angle`, in place on each
+        periodic column of the copy: a boolean-mask gather and scatter cost more."""
+        index = self._periodic_index
+        if index is None:
+            index = self._periodic_index = np.flatnonzero(self.periodic).tolist()
+        if not index:
             return s
         s = np.array(s, dtype=float)
-        s[..., self.periodic] = wrap_angle(s[..., self.periodic])
+        for j in index:
+            col = s[..., j]  # a view, 0-d for one state
+            col += _PI
+            np.remainder(col, _TAU, out=col)
+            col -= _PI
         return s
 
     def is_terminal(self, s_next: np.ndarray) -> np.ndarray | bool:

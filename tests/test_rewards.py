@@ -1,4 +1,4 @@
-"""lrsel.rewards.wrap_angles_at against wrap_angle."""
+"""lrsel.rewards: wrap_angles_at and QuadraticReward.wrap against wrap_angle."""
 
 import numpy as np
 
@@ -14,3 +14,27 @@ def test_wrap_angles_at_equals_wrap_angle_bit_for_bit():
         want = row.copy()
         want[[0, 2]] = wrap_angle(row[[0, 2]])
         assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))
+
+
+def test_quadratic_reward_wrap_equals_wrap_angle_on_the_periodic_columns_bit_for_bit():
+    import pickle
+
+    from lrsel.rewards import QuadraticReward
+
+    rng = np.random.default_rng(2)
+    edges = [np.pi, -np.pi, 0.0, -0.0, 2 * np.pi, -2 * np.pi, 3 * np.pi, 1e300, -1e-300]
+    X = np.concatenate([rng.normal(0.0, 20.0, (500, 3)), np.reshape(edges * 3, (-1, 3))])
+    periodic = np.array([True, False, True])
+    reward = QuadraticReward(np.ones(3), np.ones(1), periodic)
+    old = pickle.loads(pickle.dumps(reward))
+    del old.__dict__["_periodic_index"]  # as pickled before the index existed
+    X0, want = X.copy(), X.copy()
+    want[:, periodic] = wrap_angle(X[:, periodic])
+    for r in (reward, old):
+        pairs = [(r.wrap(X), want)] + [(r.wrap(x), w) for x, w in zip(X, want, strict=True)]
+        for got, expected in pairs:
+            assert np.array_equal(got, expected)
+            assert np.array_equal(np.signbit(got), np.signbit(expected))
+    assert np.array_equal(X, X0)  # the input is not written
+    still = QuadraticReward(np.ones(3), np.ones(1), np.zeros(3, dtype=bool))
+    assert still.wrap(X) is X

@@ -65,6 +65,20 @@ def test_next_state_form_gives_the_discounted_lqr_action(s):
     assert a == pytest.approx(-gain @ s, rel=1e-6)
 
 
+def test_one_action_newton_step_is_numpys_1x1_solve_bit_for_bit():
+    """next_state_action divides by the 1×1 Hessian where it called np.linalg.solve: LAPACK's
+    LU solve of a 1×1 system is that division (not a multiplication by 1/H, which differs
+    in the last bit for about a quarter of these), over 30 decades of magnitudes."""
+    rng = np.random.default_rng(4)
+    H = -np.exp(rng.uniform(-35.0, 35.0, 20000))
+    g = rng.standard_normal(20000) * np.exp(rng.uniform(-35.0, 35.0, 20000))
+    solved = np.array(
+        [np.linalg.solve(h.reshape(1, 1), gi.reshape(1))[0] for h, gi in zip(H, g, strict=True)]
+    )
+    assert np.array_equal(solved, g / H)
+    assert not np.array_equal(solved, g * (1.0 / H))  # the test can tell the two apart
+
+
 def test_first_order_form_approaches_lqr_as_the_period_shrinks():
     """Doya (2000): with rewards and discount scaled to the period, the one-step linearised
     action converges to the optimal one as dt → 0; the gain error falls ~linearly in dt."""

@@ -96,12 +96,16 @@ def next_state_action(
         g = dq[0]
         H = (dq[1:] - g) / h[:, None]
         H = 0.5 * (H + H.T)
-        # one action: eigvalsh of a 1×1 matrix is its entry (LAPACK dsyevd returns it as is)
-        concave = H[0, 0] < 0.0 if m == 1 else np.all(np.linalg.eigvalsh(H) < 0)
-        try:
-            step = -np.linalg.solve(H, g) if concave else g * 0.0
-        except np.linalg.LinAlgError:
-            break
+        if m == 1:
+            # eigvalsh of a 1×1 matrix is its entry (LAPACK dsyevd returns it as is), and
+            # np.linalg.solve's 1×1 LU solve is the division g / H (tests/test_vgbp.py)
+            step = -(g / H[0, 0]) if H[0, 0] < 0.0 else g * 0.0
+        else:
+            concave = np.all(np.linalg.eigvalsh(H) < 0)
+            try:
+                step = -np.linalg.solve(H, g) if concave else g * 0.0
+            except np.linalg.LinAlgError:
+                break
         a_new = np.clip(a + step, low, high)
         f_new = objective(a_new[None])[0]
         if not f_new > f:

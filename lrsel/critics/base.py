@@ -169,8 +169,8 @@ class LinearValue:
         if self._memo_jac is not None and self._cached(s):  # e.g. VGBP acting in s'
             return self._memo_jac.T.dot(self.theta)
         S, batched = as_states(s, self.dim, "s")
-        if batched:
-            return self.value_and_gradient(S)[1]
+        if batched:  # value_and_gradient's einsum, without its values
+            return np.einsum("bnd,n->bd", self.features._phi_jac(S)[1], self.theta)
         if self._memo_jac is not None and self._cached(S[0]):
             return self._memo_jac.T.dot(self.theta)
         return self.features._phi_jac(S)[1][0].T.dot(self.theta)
