@@ -3,8 +3,11 @@
 Usage: ``python scripts/arm_ac_summary.py RUN_FOLDER [RUN_FOLDER ...]`` prints one markdown
 row per run folder (agent, trials x reps, zero-action return, mean return of the first 5 and
 of the last 10 trials over all repetitions with the range of the repetitions' last-10 means,
-mean steps and terminations of the last 10 trials). The evidence table of
-docs/results/actor-critic-arm.md is made with it.
+mean steps and terminations of the last 10 trials, and how many repetitions learned a
+regulator: last 10 above the zero action and the first 5 by 10⁴, at most 2 of them at a
+stop, the criterion of the arm's slow test in tests/test_actor_critic.py) and the mean
+return of the greedy trials after learning (``--eval-trials``; nan without them). The evidence
+table of docs/results/actor-critic-arm.md is made with it.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ from collections import defaultdict
 import numpy as np
 
 from lrsel.experiment import zero_action_returns
-from lrsel.results import load_runs, run_info
+from lrsel.results import load_run, load_runs, run_info
 
 
 def summary_row(folder: str) -> str:
@@ -33,17 +36,25 @@ def summary_row(folder: str) -> str:
     zero = float(np.mean(zero_action_returns(task, rows[0]["variant"])))
     first5, last10 = curves[:, :5].mean(), curves[:, -10:].mean()
     per_rep = curves[:, -10:].mean(axis=1)
+    learned = (
+        (per_rep > zero + 1e4)
+        & (per_rep > curves[:, :5].mean(axis=1) + 1e4)
+        & (term[:, -10:].sum(axis=1) <= 2)
+    )
+    greedy = [r["return"] for r in load_run(folder, "eval")]
     del info
     return (
         f"| `{agent}` | {curves.shape[1]} × {len(reps)} | {zero:.0f} | {first5:.0f} | "
         f"{last10:.0f} | {per_rep.min():.0f} … {per_rep.max():.0f} | "
-        f"{steps[:, -10:].mean():.0f} | {term[:, -10:].mean():.2f} |"
+        f"{steps[:, -10:].mean():.0f} | {term[:, -10:].mean():.2f} | "
+        f"{learned.sum()}/{len(reps)} | {np.mean(greedy) if greedy else float('nan'):.0f} |"
     )
 
 
 HEADER = (
     "| agent | trials × reps | zero action | first 5 | last 10 | last 10, per rep (min … max)"
-    " | steps, last 10 | terminated, last 10 |\n|---|---|---|---|---|---|---|---|"
+    " | steps, last 10 | terminated, last 10 | learned a regulator | greedy |"
+    "\n|---|---|---|---|---|---|---|---|---|---|"
 )
 
 if __name__ == "__main__":

@@ -289,28 +289,65 @@ def test_pendulum_return_rises_above_the_zero_action_policy(name):
 
 # -- ... and the arm regulator (our defaults: the thesis ran none there) -----------------
 ARM_ZERO_RETURN = -50000.0  # 200 steps of -(200 + 50) from a corner (±1, 0, ±1, 0)
-# Trials per agent: about where repetition 0 has learned (docs/results/actor-critic-arm.md);
-# the TD-critic SAC learns most slowly, TD-VAC's first ~10 trials often end at a stop.
-ARM_TRIALS = {"sac": 60, "vac-lstd": 30, "nac-lstd": 30, "vac-td": 50, "nac-td": 30}
+# (trials, repetitions tried). Not every repetition learns: some fall into the trap below,
+# which ones depends on the seed and, through rounding, on the CPU's kernels (repetition 0
+# of sac at 60 trials learns with NumPy's X86_V4 loops disabled, not with them). Shares of
+# 20 repetitions that learned, with those loops and without, are in
+# docs/results/actor-critic-arm.md. The test asks that one of the first n repetitions
+# learns, n chosen so that at the smaller share a miss has < 1 % chance: (1 - share)^n <
+# 0.01, and n >= 2.
+ARM_LEARNING = {
+    "sac": (200, 3),  # 19/20 and 18/20 learned
+    "vac-lstd": (30, 3),  # 16/20 and 20/20
+    "nac-lstd": (30, 2),  # 20/20 and 20/20
+    "vac-td": (50, 11),  # 7/20 and 7/20 (the same 13 sit in the trap both times)
+    "nac-td": (60, 2),  # 19/20 and 19/20
+}
+
+
+def learned_a_regulator(returns: np.ndarray, at_stop: np.ndarray) -> bool:
+    """A policy that drives a joint into its stop at once ends the trial with the -4e4 of the
+    stop after a few steps of -250: above the zero action, a trap (the old arm defaults of
+    vac-lstd and vac-td fell into it every time). Beating the zero action and the first 5
+    trials by 10⁴ while at most 2 of the last 10 trials end at a stop asks for a regulator."""
+    last = returns[-10:].mean()
+    return bool(
+        last > ARM_ZERO_RETURN + 10000
+        and last > returns[:5].mean() + 10000
+        and at_stop[-10:].sum() <= 2
+    )
+
+
+@pytest.mark.parametrize(
+    ("returns", "stops", "learned"),
+    [
+        ([-50000.0] * 5 + [-20000.0] * 10, [0] * 13 + [1, 1], True),
+        ([-50000.0] * 5 + [-20000.0] * 10, [0] * 12 + [1, 1, 1], False),  # 3 at a stop
+        ([-50000.0] * 5 + [-42000.0] * 10, [0] * 15, False),  # beats zero by < 1e4
+        ([-25000.0] * 5 + [-20000.0] * 10, [0] * 15, False),  # no rise over the first 5
+    ],
+)
+def test_the_regulator_criterion(returns, stops, learned):
+    assert learned_a_regulator(np.array(returns), np.array(stops)) is learned
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", AC_AGENTS)
-def test_arm_return_rises_above_the_zero_action_without_crashing_into_a_stop(name):
-    # A policy that drives a joint into its stop at once ends the trial with the -4e4 of the
-    # stop after a few steps of -250: above the zero action, a trap (the old arm defaults of
-    # vac-lstd and vac-td fell into it). Beating the zero action by 10⁴ while at most 2 of
-    # the last 10 trials end at a stop asks for a regulator.
-    spec = load_spec(ARM)
-    config = RunConfig(ARM, name, agent_class(name).resolve_params(spec), trials=ARM_TRIALS[name])
-    rows = run_repetition(config, 0)
-    returns = np.array([r[1] for r in rows])
-    at_stop = np.array([r[4] for r in rows])
+def test_arm_learns_a_regulator_without_crashing_into_a_stop(name):
     zero = run_repetition(RunConfig(ARM, "zero", {}, trials=4), 0)
     assert [r[1] for r in zero] == pytest.approx([ARM_ZERO_RETURN] * 4, rel=1e-6)
-    assert returns[-10:].mean() > ARM_ZERO_RETURN + 10000, returns[-10:]
-    assert returns[-10:].mean() > returns[:5].mean() + 10000, returns
-    assert at_stop[-10:].sum() <= 2, at_stop[-10:]
+    trials, reps = ARM_LEARNING[name]
+    config = RunConfig(ARM, name, agent_class(name).resolve_params(load_spec(ARM)), trials=trials)
+    tried = []
+    for rep in range(reps):
+        rows = run_repetition(config, rep)
+        returns = np.array([r[1] for r in rows])
+        at_stop = np.array([r[4] for r in rows])
+        if learned_a_regulator(returns, at_stop):
+            return
+        tried.append((rep, round(returns[:5].mean()), round(returns[-10:].mean()),
+                      int(at_stop[-10:].sum())))  # fmt: skip
+    pytest.fail(f"no regulator in {reps} repetitions (rep, first 5, last 10, stops): {tried}")
 
 
 # -- options and viewer methods ------------------------------------------------------------
