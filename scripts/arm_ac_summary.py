@@ -5,7 +5,7 @@ row per run folder (agent, trials x reps, zero-action return, mean return of the
 of the last 10 trials over all repetitions with the range of the repetitions' last-10 means,
 mean steps and terminations of the last 10 trials, and how many repetitions learned a
 regulator: last 10 above the zero action and the first 5 by 10⁴, at most 2 of them at a
-stop, the criterion of the arm's slow test in tests/test_actor_critic.py) and the mean
+stop: ``learned_a_regulator`` of tests/learning.py, the arm's slow check) and the mean
 return of the greedy trials after learning (``--eval-trials``; nan without them). The evidence
 table of docs/results/actor-critic-arm.md is made with it.
 """

@@ -9,6 +9,7 @@ import copy
 import math
 import types
 
+import learning
 import numpy as np
 import pytest
 import scipy.linalg as sla
@@ -23,7 +24,7 @@ from lrsel.policies import GaussianPolicy
 from lrsel.spec import load_spec
 
 PEND, ARM = "pendulum-swingup", "arm-regulator"
-AC_AGENTS = ("sac", "vac-lstd", "nac-lstd", "vac-td", "nac-td")
+AC_AGENTS = learning.AC_AGENTS
 
 
 # -- angle test and forgetting rules, by hand ---------------------------------------------
@@ -268,54 +269,13 @@ def test_vac_and_nac_converge_to_the_discounted_lqr_gain(name, overrides):
     assert abs(np.mean(biases[500:])) < 0.05 * K_star
 
 
-# -- the agents learn the pendulum swing-up ----------------------------------------------
-ZERO_RETURN = -4934.8  # THESIS-AC 0.6: the zero-action return on the pendulum
-
-
+# -- the agents learn the pendulum swing-up and the arm regulator (tests/learning.py) ------
 @pytest.mark.slow
 @pytest.mark.parametrize("name", AC_AGENTS)
 def test_pendulum_return_rises_above_the_zero_action_policy(name):
-    spec = load_spec(PEND)
-    trials = 60 if name == "sac" else 40  # the TD-critic SAC learns more slowly
-    config = RunConfig(PEND, name, agent_class(name).resolve_params(spec), trials=trials, seed=0)
-    agent = new_agent(config, 0)
-    rows = run_repetition(config, 0, agent=agent)
-    returns = np.array([r[1] for r in rows])
     zero = run_repetition(RunConfig(PEND, "zero", {}, trials=1), 0)[0][1]
-    assert zero == pytest.approx(ZERO_RETURN, rel=1e-3)
-    assert returns[-10:].mean() > zero + 1500, returns[-10:]
-    assert agent.actor_updates > 0
-
-
-# -- ... and the arm regulator (our defaults: the thesis ran none there) -----------------
-ARM_ZERO_RETURN = -50000.0  # 200 steps of -(200 + 50) from a corner (±1, 0, ±1, 0)
-# (trials, repetitions tried). Not every repetition learns: some fall into the trap below,
-# which ones depends on the seed and, through rounding, on the CPU's kernels (repetition 0
-# of sac at 60 trials learns with NumPy's X86_V4 loops disabled, not with them). Shares of
-# 20 repetitions that learned, with those loops and without, are in
-# docs/results/actor-critic-arm.md. The test asks that one of the first n repetitions
-# learns, n chosen so that at the smaller share a miss has < 1 % chance: (1 - share)^n <
-# 0.01, and n >= 2.
-ARM_LEARNING = {
-    "sac": (200, 3),  # 19/20 and 18/20 learned
-    "vac-lstd": (30, 3),  # 16/20 and 20/20
-    "nac-lstd": (30, 2),  # 20/20 and 20/20
-    "vac-td": (50, 11),  # 7/20 and 7/20 (the same 13 sit in the trap both times)
-    "nac-td": (60, 2),  # 19/20 and 19/20
-}
-
-
-def learned_a_regulator(returns: np.ndarray, at_stop: np.ndarray) -> bool:
-    """A policy that drives a joint into its stop at once ends the trial with the -4e4 of the
-    stop after a few steps of -250: above the zero action, a trap (the old arm defaults of
-    vac-lstd and vac-td fell into it every time). Beating the zero action and the first 5
-    trials by 10⁴ while at most 2 of the last 10 trials end at a stop asks for a regulator."""
-    last = returns[-10:].mean()
-    return bool(
-        last > ARM_ZERO_RETURN + 10000
-        and last > returns[:5].mean() + 10000
-        and at_stop[-10:].sum() <= 2
-    )
+    assert zero == pytest.approx(learning.PEND_ZERO_RETURN, rel=1e-3)
+    learning.assert_one_repetition_passes(f"pendulum-{name}")
 
 
 @pytest.mark.parametrize(
@@ -328,26 +288,15 @@ def learned_a_regulator(returns: np.ndarray, at_stop: np.ndarray) -> bool:
     ],
 )
 def test_the_regulator_criterion(returns, stops, learned):
-    assert learned_a_regulator(np.array(returns), np.array(stops)) is learned
+    assert learning.learned_a_regulator(np.array(returns), np.array(stops)) is learned
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", AC_AGENTS)
 def test_arm_learns_a_regulator_without_crashing_into_a_stop(name):
     zero = run_repetition(RunConfig(ARM, "zero", {}, trials=4), 0)
-    assert [r[1] for r in zero] == pytest.approx([ARM_ZERO_RETURN] * 4, rel=1e-6)
-    trials, reps = ARM_LEARNING[name]
-    config = RunConfig(ARM, name, agent_class(name).resolve_params(load_spec(ARM)), trials=trials)
-    tried = []
-    for rep in range(reps):
-        rows = run_repetition(config, rep)
-        returns = np.array([r[1] for r in rows])
-        at_stop = np.array([r[4] for r in rows])
-        if learned_a_regulator(returns, at_stop):
-            return
-        tried.append((rep, round(returns[:5].mean()), round(returns[-10:].mean()),
-                      int(at_stop[-10:].sum())))  # fmt: skip
-    pytest.fail(f"no regulator in {reps} repetitions (rep, first 5, last 10, stops): {tried}")
+    assert [r[1] for r in zero] == pytest.approx([learning.ARM_ZERO_RETURN] * 4, rel=1e-6)
+    learning.assert_one_repetition_passes(f"arm-{name}")
 
 
 # -- options and viewer methods ------------------------------------------------------------

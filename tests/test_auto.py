@@ -1,5 +1,6 @@
 """Learning-parameter-free options: q=auto (F3) and model_k / model_scaling = auto (F4)."""
 
+import learning
 import numpy as np
 import pytest
 
@@ -10,7 +11,6 @@ from lrsel.critics.overfit import AutoPrior, feasible_value_range
 from lrsel.features import RbfGrid
 from lrsel.llr import LocalLinearModel
 from lrsel.process_model import K_CANDIDATES, ModelSelection, ProcessModel
-from lrsel.rewards import wrap_angle
 from lrsel.spec import load_spec
 
 PEND = "pendulum-swingup"
@@ -102,35 +102,9 @@ def test_restarts_stop_at_q_max():
 
 @pytest.mark.slow
 def test_q_auto_from_an_overfitting_start_detects_it_and_learns_the_swing_up():
-    """Section 7-1-1: A₀ = 10⁻³I overfits and never swings up (our q-study: final return
-    −3529, success 0 %). q=auto starts there, must detect it and learn the swing-up."""
-    from lrsel.experiment import RunConfig, run_repetition
-
-    spec = load_spec(PEND)
-    params = agent_class("vgbp-lstd").resolve_params(spec, {"q": "auto"})
-    assert params["q_auto_start"] == 1e-3
-    seen = {}
-
-    class Watch:
-        def start(self, config, rep, env, agent):
-            seen["agent"] = agent
-
-        def end_trial(self, record, env, agent):
-            theta = wrap_angle(record.states[:, 0])  # the true state is not wrapped
-            seen.setdefault("top", []).append(float(np.abs(theta).min()))
-
-        def close(self):
-            pass
-
-    rows = run_repetition(RunConfig(PEND, "vgbp-lstd", params, trials=80), 0, observer=Watch())
-    history = seen["agent"].auto_q.history
-    assert history and history[0][1] == pytest.approx(1e-2)  # detected, A₀ enlarged
-    returns = np.array([r[1] for r in rows])
-    assert returns[-20:].mean() > -2000.0  # q = 10⁻³: −3529
-    # swings up in most late trials: within 0.3 rad of upright (the swing count's M5 test)
-    closest = np.array(seen["top"][-20:])
-    print("closest approach to upright, last 20 trials:", np.round(closest, 3))
-    assert np.mean(closest < 0.3) >= 0.8
+    """Section 7-1-1: q=auto starts from the overfitting A₀ = 10⁻³I, must detect it and
+    learn the swing-up (the check: tests/learning.py, q_auto_swing_up)."""
+    learning.assert_one_repetition_passes("q-auto-swing-up")
 
 
 def llr_memory(X, Y, k, scaling):

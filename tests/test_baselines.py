@@ -3,6 +3,7 @@ small MDP, and the agents learning the pendulum swing-up."""
 
 from __future__ import annotations
 
+import learning
 import numpy as np
 import pytest
 
@@ -140,25 +141,14 @@ def test_mlac_actor_update_moves_the_neighbours_and_the_new_sample_only():
     assert agent.actor_updates == 1
 
 
-def learning_curve(agent: str, trials: int, seed: int = 0) -> np.ndarray:
-    spec = load_spec("pendulum-swingup")
-    params = agent_class(agent).resolve_params(spec)
-    rows = run_repetition(RunConfig("pendulum-swingup", agent, params, trials=trials, seed=seed), 0)
-    return np.array([r[1] for r in rows])
-
-
 @pytest.mark.slow
 def test_mlac_learns_the_swing_up():
-    R = learning_curve("mlac", 25)
-    assert R[-5:].mean() > 0.5 * ZERO_ACTION_RETURN  # zero action: −4935; learned ≈ −1400
-    assert R[-5:].mean() > R[:3].mean() + 1500
+    learning.assert_one_repetition_passes("mlac-swing-up")
 
 
 @pytest.mark.slow
 def test_sarsa_learns_the_swing_up():
-    R = learning_curve("sarsa", 100)
-    assert R[-10:].mean() > 0.5 * ZERO_ACTION_RETURN
-    assert R[-10:].mean() > R[:10].mean() + 1500
+    learning.assert_one_repetition_passes("sarsa-swing-up")
 
 
 def test_mlac_recording_shows_critic_actor_and_model_samples(tmp_path):
