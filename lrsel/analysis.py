@@ -79,6 +79,24 @@ def first_trial_with(flags: np.ndarray) -> np.ndarray:
     return first
 
 
+def learned_a_regulator(returns: np.ndarray, at_stop: np.ndarray, zero_return: float) -> np.ndarray:
+    """Per repetition (trials on the last axis): whether the arm agent learned a regulator.
+
+    A policy that drives a joint into its stop at once ends the trial with the stop's −4·10⁴
+    after a few steps: above the zero action's return, a trap. The mean of the last 10 trials
+    beating ``zero_return`` and the mean of the first 5 by 10⁴, with at most 2 of those 10
+    trials ended at a stop (``at_stop``), asks for a regulator instead
+    (docs/results/actor-critic-arm.md). ``()`` for one curve, ``(R,)`` for ``(R, T)``.
+    """
+    returns, at_stop = np.asarray(returns, dtype=float), np.asarray(at_stop)
+    last = returns[..., -10:].mean(axis=-1)
+    return (
+        (last > zero_return + 1e4)
+        & (last > returns[..., :5].mean(axis=-1) + 1e4)
+        & (at_stop[..., -10:].sum(axis=-1) <= 2)
+    )
+
+
 def aggregate(reps: dict[str, np.ndarray], control_period: float) -> list[tuple]:
     """Rows of ``AGGREGATE_COLUMNS``, one per trial."""
     ret = reps["return"]

@@ -5,7 +5,7 @@ row per run folder (agent, trials x reps, zero-action return, mean return of the
 of the last 10 trials over all repetitions with the range of the repetitions' last-10 means,
 mean steps and terminations of the last 10 trials, and how many repetitions learned a
 regulator: last 10 above the zero action and the first 5 by 10⁴, at most 2 of them at a
-stop: ``learned_a_regulator`` of tests/learning.py, the arm's slow check) and the mean
+stop: ``lrsel.analysis.learned_a_regulator``, the arm's slow check) and the mean
 return of the greedy trials after learning (``--eval-trials``; nan without them). The evidence
 table of docs/results/actor-critic-arm.md is made with it.
 """
@@ -17,13 +17,14 @@ from collections import defaultdict
 
 import numpy as np
 
+from lrsel.analysis import learned_a_regulator
+from lrsel.errors import UserError
 from lrsel.experiment import zero_action_returns
-from lrsel.results import load_run, load_runs, run_info
+from lrsel.results import load_run, load_runs
 
 
 def summary_row(folder: str) -> str:
     rows = load_runs([folder])
-    info = run_info(rows[0]["run"]) if rows else {}
     by_rep: dict[int, list[tuple[int, float, int, int]]] = defaultdict(list)
     for r in rows:
         by_rep[r["rep"]].append((r["trial"], r["return"], r["steps"], r["terminated"]))
@@ -36,13 +37,8 @@ def summary_row(folder: str) -> str:
     zero = float(np.mean(zero_action_returns(task, rows[0]["variant"])))
     first5, last10 = curves[:, :5].mean(), curves[:, -10:].mean()
     per_rep = curves[:, -10:].mean(axis=1)
-    learned = (
-        (per_rep > zero + 1e4)
-        & (per_rep > curves[:, :5].mean(axis=1) + 1e4)
-        & (term[:, -10:].sum(axis=1) <= 2)
-    )
+    learned = learned_a_regulator(curves, term, zero)
     greedy = [r["return"] for r in load_run(folder, "eval")]
-    del info
     return (
         f"| `{agent}` | {curves.shape[1]} × {len(reps)} | {zero:.0f} | {first5:.0f} | "
         f"{last10:.0f} | {per_rep.min():.0f} … {per_rep.max():.0f} | "
@@ -58,6 +54,12 @@ HEADER = (
 )
 
 if __name__ == "__main__":
+    if not sys.argv[1:] or sys.argv[1] in ("-h", "--help"):
+        print(__doc__.strip())
+        sys.exit(0 if sys.argv[1:] else 2)
+    try:
+        rows = [summary_row(folder) for folder in sys.argv[1:]]
+    except UserError as exc:
+        sys.exit(f"arm_ac_summary.py: {exc}")
     print(HEADER)
-    for folder in sys.argv[1:]:
-        print(summary_row(folder))
+    print("\n".join(rows))

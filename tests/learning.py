@@ -20,12 +20,14 @@ import argparse
 import os
 import sys
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from fractions import Fraction
 
 import numpy as np
 import pytest
 
 from lrsel.agents import agent_class
+from lrsel.analysis import learned_a_regulator
 from lrsel.experiment import RunConfig, new_agent, run_repetition
 from lrsel.rewards import wrap_angle
 from lrsel.spec import load_spec
@@ -58,21 +60,9 @@ def pendulum_ac(agent: str, trials: int) -> Check:
     return check
 
 
-def learned_a_regulator(returns: np.ndarray, at_stop: np.ndarray) -> bool:
-    """A policy that drives a joint into its stop at once ends the trial with the -4e4 of the
-    stop after a few steps of -250: above the zero action, a trap (the old arm defaults of
-    vac-lstd and vac-td fell into it every time). Beating the zero action and the first 5
-    trials by 10⁴ while at most 2 of the last 10 trials end at a stop asks for a regulator."""
-    last = returns[-10:].mean()
-    return bool(
-        last > ARM_ZERO_RETURN + 10000
-        and last > returns[:5].mean() + 10000
-        and at_stop[-10:].sum() <= 2
-    )
-
-
 def arm_ac(agent: str, trials: int) -> Check:
-    """:func:`learned_a_regulator` on the arm."""
+    """:func:`lrsel.analysis.learned_a_regulator` on the arm (the trap of a joint driven into
+    its stop at once; the old arm defaults of vac-lstd and vac-td fell into it every time)."""
 
     def check(rep: int) -> tuple[bool, tuple]:
         params = agent_class(agent).resolve_params(load_spec(ARM))
@@ -80,7 +70,7 @@ def arm_ac(agent: str, trials: int) -> Check:
         returns = np.array([r[1] for r in rows])
         at_stop = np.array([r[4] for r in rows])
         figures = (round(returns[:5].mean()), round(returns[-10:].mean()), int(at_stop[-10:].sum()))
-        return learned_a_regulator(returns, at_stop), figures
+        return bool(learned_a_regulator(returns, at_stop, ARM_ZERO_RETURN)), figures
 
     return check
 
@@ -180,8 +170,8 @@ def _shares(argv: list[str]) -> int:
     unknown = sorted(set(args.checks) - set(CHECKS))
     if unknown:
         parser.error(f"unknown check(s) {', '.join(unknown)}; accepted: {', '.join(CHECKS)}")
-    from concurrent.futures import ProcessPoolExecutor
-
+    if args.reps < 1:
+        parser.error(f"--reps: expected at least 1, got {args.reps}")
     with ProcessPoolExecutor(os.cpu_count()) as pool:
         for name in args.checks or CHECKS:
             passed = pool.map(_run, [name] * args.reps, range(args.reps))
@@ -192,4 +182,8 @@ def _shares(argv: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(_shares(sys.argv[1:]))
+    try:
+        sys.exit(_shares(sys.argv[1:]))
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        sys.exit(130)

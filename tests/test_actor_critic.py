@@ -17,6 +17,7 @@ from threadpoolctl import threadpool_limits
 
 from lrsel.actors import AngleTest, FisherEstimate, actor_step, angle_deg
 from lrsel.agents import agent_class
+from lrsel.analysis import learned_a_regulator
 from lrsel.critics import TdQCritic
 from lrsel.experiment import RunConfig, new_agent, run_repetition
 from lrsel.features import PolynomialBasis, RbfGrid
@@ -288,7 +289,21 @@ def test_pendulum_return_rises_above_the_zero_action_policy(name):
     ],
 )
 def test_the_regulator_criterion(returns, stops, learned):
-    assert learning.learned_a_regulator(np.array(returns), np.array(stops)) is learned
+    assert bool(learned_a_regulator(np.array(returns), np.array(stops), -50000.0)) is learned
+
+
+def test_the_regulator_criterion_per_repetition_of_a_run():
+    # the four curves above as the (R, T) arrays of one run, as scripts/arm_ac_summary.py
+    # passes them: one verdict per repetition
+    returns = np.array(
+        [[-50000.0] * 5 + [-20000.0] * 10] * 2
+        + [[-50000.0] * 5 + [-42000.0] * 10, [-25000.0] * 5 + [-20000.0] * 10]
+    )
+    stops = np.zeros((4, 15), dtype=int)
+    stops[0, -2:] = 1
+    stops[1, -3:] = 1
+    verdict = learned_a_regulator(returns, stops, -50000.0)
+    assert verdict.tolist() == [True, False, False, False]
 
 
 @pytest.mark.slow
