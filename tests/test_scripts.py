@@ -58,6 +58,22 @@ def test_bench_floors_refuses_bad_input_before_running(args: list[str], names: l
     assert all(n in proc.stderr for n in names), proc.stderr
 
 
+@pytest.mark.parametrize(
+    ("args", "names"),
+    [
+        (["--agents", "vgbp-td,sac"], ["sac", "vgbp-llr"]),
+        (["--rounds", "0"], ["--rounds"]),
+        (["--curve-trials", "0"], ["--curve-trials"]),
+    ],
+)
+def test_bench_llr_canonical_refuses_bad_input_before_running(args: list[str], names: list[str]):
+    proc = _run("bench_llr_canonical.py", *args)
+    assert proc.returncode == 2
+    assert proc.stdout == ""  # the agreement line would come first
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert all(n in proc.stderr for n in names), proc.stderr
+
+
 def test_curves_compare_says_when_the_recordings_used_other_cpu_kernels(tmp_path: Path):
     """Recordings made with other NumPy SIMD loops round differently; compare says so before
     the cases, and two recordings of one tree on one machine are identical (exit 0)."""
