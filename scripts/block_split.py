@@ -12,6 +12,12 @@ cProfile, small functions are not inflated.
 
 ``--cprofile``: a cProfile of the same repetition instead (every function, ``--lines`` of
 them by ``--sort``), for finding what to wrap.
+
+``--replay``: how much the environment between the agent's calls slows the agent (caches,
+branch predictors). Records the agent's calls in a repetition with their CPU time, then
+makes the same calls on a new agent with the same seed and no environment between them.
+The replayed agent sees the same inputs, so it must return the same actions, and the script
+checks that it does. Prints CPU µs per step for each, best of ``--rounds``.
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ import pstats  # noqa: E402
 import time  # noqa: E402
 from collections import defaultdict  # noqa: E402
 
+import numpy as np  # noqa: E402
 from dm_control.rl import control  # noqa: E402
 
 from lrsel import llr, process_model  # noqa: E402
@@ -77,6 +84,87 @@ def timed(fn, label: str, seconds: dict, calls: dict):
     return wrapper
 
 
+def recorded(config: RunConfig) -> tuple[list, float, float, int]:
+    """(the agent's calls, CPU s of the whole repetition, CPU s inside the agent, steps) of
+    repetition 1; each call as (method name, its arguments, the action ``act`` returned),
+    copied."""
+    agent = new_agent(config, 1)
+    calls: list = []
+    spent = [0.0]
+
+    def recording(name: str, clock: bool):
+        method = getattr(agent, name)
+
+        def call(*args):
+            t0 = time.process_time()
+            out = method(*args)
+            spent[0] += (time.process_time() - t0) if clock else 0.0
+            kept = tuple(a.copy() if hasattr(a, "copy") else a for a in args)
+            calls.append((name, kept, out.copy() if name == "act" else None))
+            return out
+
+        setattr(agent, name, call)
+
+    for name in ("act", "observe", "end_trial"):
+        recording(name, clock=True)
+    recording("begin_trial", clock=False)
+    t0 = time.process_time()
+    repetition(config, 1, agent=agent)
+    total = time.process_time() - t0
+    return calls, total, spent[0], sum(call[0] == "act" for call in calls)
+
+
+def replayed(config: RunConfig, calls: list) -> tuple[float, int]:
+    """(CPU s of ``calls`` made on a new agent with the same seed, how many of its actions
+    differ from the recorded ones). Each state is passed as the object the agent last
+    received as s' when it equals it, as the loop passes it (the agents recognise the state
+    they observed last by identity or by value)."""
+    agent = new_agent(config, 1)
+    methods = {
+        name: getattr(agent, name) for name in ("act", "observe", "end_trial", "begin_trial")
+    }
+    last, actions = None, []
+    t0 = time.process_time()
+    for name, args, _ in calls:
+        if name == "act":
+            (s,) = args
+            actions.append(methods["act"](last if last is not None and (last == s).all() else s))
+        elif name == "observe":
+            s, a, r, s_next, terminal = args
+            s = last if last is not None and (last == s).all() else s
+            methods["observe"](s, a, r, s_next, terminal)
+            last = s_next
+        elif name == "begin_trial":
+            methods["begin_trial"](*args)
+            last = args[0]
+        else:
+            methods["end_trial"]()
+    seconds = time.process_time() - t0
+    recorded_actions = [out for name, _, out in calls if name == "act"]
+    differ = sum(not np.array_equal(a, b) for a, b in zip(actions, recorded_actions, strict=True))
+    return seconds, differ
+
+
+def replay(config: RunConfig, rounds: int) -> None:
+    best = (np.inf, np.inf, np.inf)
+    for _ in range(rounds):
+        calls, total, inside, steps = recorded(config)
+        alone, differ = replayed(config, calls)
+        if differ:  # then the replay is another computation, and its time means nothing
+            raise SystemExit(f"block_split: the replayed agent chose {differ} other actions")
+        best = tuple(
+            min(b, v / steps * 1e6) for b, v in zip(best, (total, inside, alone), strict=True)
+        )
+    total, inside, alone = best
+    print(
+        f"{config.agent} on {config.task}, {config.trials} trials (CPU µs per control step, best"
+        f" of {rounds}; the replay's actions equal the loop's):\n  whole loop {total:.1f}, of"
+        f" which the agent {inside:.1f} (with 0.2-0.5 µs of its clock)\n  the agent replayed"
+        f" alone {alone:.1f}: the environment between its calls costs it {inside - alone:.1f}"
+        f" ({(inside - alone) / alone:.0%})"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("task")
@@ -86,10 +174,19 @@ def main() -> None:
     parser.add_argument("--cprofile", action="store_true", help="a cProfile instead")
     parser.add_argument("--lines", type=int, default=30, help="--cprofile: functions shown")
     parser.add_argument("--sort", default="tottime", choices=("tottime", "cumulative"))
+    parser.add_argument(
+        "--replay", action="store_true", help="the agent in the loop against replayed alone"
+    )
+    parser.add_argument("--rounds", type=int, default=3, help="--replay: rounds, best kept")
     args = parser.parse_args()
+    if args.trials < 1 or args.rounds < 1:
+        parser.exit(
+            2,
+            f"block_split: --trials and --rounds must be >= 1, got {args.trials}, {args.rounds}\n",
+        )
     bad = [o for o in args.overrides if "=" not in o]
     if bad:
-        parser.error(f"parameters must be key=value, got {' '.join(bad)}")
+        parser.exit(2, f"block_split: parameters must be key=value, got {' '.join(bad)}\n")
     overrides = dict(o.split("=", 1) for o in args.overrides)
     try:
         params = agent_class(args.agent).resolve_params(load_spec(args.task), overrides)
@@ -97,6 +194,9 @@ def main() -> None:
         parser.exit(2, f"block_split: {exc}\n")
     config = RunConfig(args.task, args.agent, params, trials=args.trials, seed=0)
     repetition(config, 0)  # warm-up: compiled kernels, caches
+    if args.replay:
+        replay(config, args.rounds)
+        return
     if args.cprofile:
         prof = cProfile.Profile()
         prof.runcall(repetition, config, 1)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -72,6 +73,35 @@ def test_bench_llr_canonical_refuses_bad_input_before_running(args: list[str], n
     assert proc.stdout == ""  # the agreement line would come first
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert all(n in proc.stderr for n in names), proc.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "names"),
+    [
+        (["pendulum-swingup", "vgbp-td", "--rounds", "0"], ["--rounds"]),
+        (["pendulum-swingup", "vgbp-td", "alpha"], ["key=value", "alpha"]),
+        (["pendulum-swingup", "bogus"], ["bogus", "vgbp-llr"]),
+    ],
+)
+def test_block_split_refuses_bad_input_before_running(args: list[str], names: list[str]):
+    proc = _run("block_split.py", *args)
+    assert proc.returncode == 2
+    assert proc.stdout == ""
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert all(n in proc.stderr for n in names), proc.stderr
+
+
+def test_block_split_replay_returns_the_loops_actions():
+    """--replay times the agent without the environment only if the replayed agent chose the
+    actions of the loop (it exits with an error otherwise)."""
+    proc = _run("block_split.py", "pendulum-swingup", "sac", "--trials", "3", "--replay",
+                "--rounds", "1")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "the replay's actions equal the loop's" in proc.stdout
+    found = re.search(r"whole loop ([\d.]+), of which the agent ([\d.]+).*alone ([\d.]+):",
+                      proc.stdout, re.S)  # fmt: skip
+    whole, inside, alone = map(float, found.groups())
+    assert 0 < alone and 0 < inside < whole
 
 
 def test_curves_compare_says_when_the_recordings_used_other_cpu_kernels(tmp_path: Path):
