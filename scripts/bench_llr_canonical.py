@@ -17,8 +17,9 @@ The alternative (``_canonical_fit_py``, compiled: one loop per query):
 * the K nearest kept sorted by (distance, slot) while the distances are scanned: the set
   of ``argpartition`` up to ties, in an order that depends on the data only (not on
   NumPy's selection algorithm, which differs between CPUs);
-* the regression matrix, SciPy's ``dgelsy`` (the same LAPACK routine), the intercept, the
-  slopes, ``β_b = y - β_x x`` and the residuals in the same loop.
+* the current fit's system, ``dgelsy`` call, intercept and slopes
+  (:func:`lrsel.kernels.llr_lstsq`), then ``β_b = y - β_x x`` and the residuals, in the same
+  compiled call.
 
 Four measurements:
 
@@ -66,15 +67,15 @@ LLR_AGENTS = ("vgbp-td", "vgbp-lstd", "vgbp-llr", "mlac")
 
 
 def _canonical_fit_py(
-    X, Xw, Y, size, x, scaling, periodic, periods, dist, near_d, near_i, idx,
+    X, Xw, Y, size, x, scaling, periodic, periods, dist, near_d, idx,
     A, Aw, Yn, Yf, jpvt, work, ints, rcond, y, beta, resid,
 ):  # fmt: skip
     """The canonical fit of one query (compiled by :func:`compiled`); returns the rank.
 
-    ``dist`` (N,), ``near_d`` and ``near_i`` (K,) are scratch (the K nearest distances and
-    slots), ``idx`` (K,) receives the neighbours sorted by (distance, slot); ``A`` ...
-    ``rcond`` as :func:`lrsel.kernels.llr_lstsq`; ``y`` (m,), ``beta`` (m, n + 1) and
-    ``resid`` (K, m) are written at full rank."""
+    ``dist`` (N,) and ``near_d`` (K,) are scratch (the memory's and the K nearest
+    distances), ``idx`` (K,) receives the neighbours sorted by (distance, slot); ``A`` ... ``beta``
+    as :func:`lrsel.kernels.llr_lstsq`, which also writes ``beta[:, n]`` and the residuals
+    ``resid`` (K, m) here, at full rank."""
     n, m, K = x.shape[0], Y.shape[1], idx.shape[0]
     for i in range(size):
         dist[i] = 0.0
@@ -110,34 +111,17 @@ def _canonical_fit_py(
             c = count
             count += 1
         while c > 0 and near_d[c - 1] > d2:
-            near_d[c], near_i[c] = near_d[c - 1], near_i[c - 1]
+            near_d[c], idx[c] = near_d[c - 1], idx[c - 1]
             c -= 1
-        near_d[c], near_i[c] = d2, i
-    for r in range(K):
-        row = near_i[r]
-        idx[r] = row
-        for j in range(n):
-            z = X[row, j] - x[j]
-            if periodic[j]:
-                h = 0.5 * periods[j]
-                z = (z + h) % periods[j] - h
-            A[r, j] = z * scaling[j]
-            Aw[r, j] = A[r, j]
-        A[r, n] = 1.0
-        Aw[r, n] = 1.0
-        for j in range(m):
-            Yn[r, j] = Y[row, j]
-            Yf[r, j] = Y[row, j]
-    for j in range(n + 1):
-        jpvt[j] = 0
-    rank = kernels.dgelsy(Aw, Yf, jpvt, rcond, work, ints)
+        near_d[c], idx[c] = d2, i
+    rank = kernels.llr_lstsq(
+        A, Aw, Yn, Yf, X, Y, idx, x, periodic, periods, scaling, jpvt, work, ints, rcond, y, beta
+    )  # the current fit's system, dgelsy, ŷ and slopes
     if rank < n + 1:
         return rank
     for i in range(m):
-        y[i] = Yf[n, i]
         b = y[i]
         for j in range(n):
-            beta[i, j] = Yf[j, i] * scaling[j]
             b -= beta[i, j] * x[j]
         beta[i, n] = b
     for r in range(K):
@@ -183,7 +167,7 @@ class CanonicalFits:
             n, m = model.input_dim, model.output_dim
             lw = model._lwork_for(K, n + 1, m)
             store[K] = (
-                np.empty(K), np.empty(K, dtype=np.intp),
+                np.empty(K),
                 np.empty((K, n + 1), order="F"), np.empty((K, n + 1), order="F"),
                 np.empty((K, m)), np.empty((K, m), order="F"),
                 np.zeros(n + 1, dtype=np.int32), np.empty(lw),
@@ -198,13 +182,13 @@ class CanonicalFits:
         if not (n + 1 <= K < mem.size):
             self.passed += 1
             return self.original(model, x, residuals)
-        near_d, near_i, A, Aw, Yn, Yf, jpvt, work, ints, rcond = self._scratch(model, K)
+        near_d, A, Aw, Yn, Yf, jpvt, work, ints, rcond = self._scratch(model, K)
         dist = model._canonical_scratch["dist"]
-        idx, y, beta, resid = np.empty(K, dtype=np.intp), np.empty(m), np.empty((m, n + 1)), (
-            np.empty((K, m)))  # fmt: skip
+        idx, y, beta = np.empty(K, dtype=np.intp), np.empty(m), np.empty((m, n + 1))
+        resid = np.empty((K, m))
         rank = self.fit(
             mem.X, mem._Xw, mem.Y, mem.size, x, mem.scaling, mem._periodic, mem.periods, dist,
-            near_d, near_i, idx, A, Aw, Yn, Yf, jpvt, work, ints, rcond, y, beta, resid,
+            near_d, idx, A, Aw, Yn, Yf, jpvt, work, ints, rcond, y, beta, resid,
         )  # fmt: skip
         if rank < n + 1:
             self.passed += 1
