@@ -40,8 +40,6 @@ class QuadraticReward:
     Works on one transition (s of shape (n,), a of shape (m,)) or a batch (leading axis).
     """
 
-    _periodic_index: list[int] | None = None  # set in __init__; None in older pickles
-
     def __init__(
         self,
         Q: np.ndarray,
@@ -56,6 +54,11 @@ class QuadraticReward:
         self._term_index = list(termination.state_index) if termination else []
         self._periodic_index = np.flatnonzero(self.periodic).tolist()
 
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if "_periodic_index" not in state:  # pickled before the index existed
+            self._periodic_index = np.flatnonzero(self.periodic).tolist()
+
     @classmethod
     def from_spec(cls, spec: TaskSpec) -> QuadraticReward:
         return cls(spec.reward_Q, spec.reward_P, spec.periodic, spec.termination)
@@ -65,8 +68,6 @@ class QuadraticReward:
         when nothing is periodic). The operations of :func:`wrap_angle`, in place on each
         periodic column of the copy: a boolean-mask gather and scatter cost more."""
         index = self._periodic_index
-        if index is None:
-            index = self._periodic_index = np.flatnonzero(self.periodic).tolist()
         if not index:
             return s
         s = np.array(s, dtype=float)

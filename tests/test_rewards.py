@@ -26,8 +26,10 @@ def test_quadratic_reward_wrap_equals_wrap_angle_on_the_periodic_columns_bit_for
     X = np.concatenate([rng.normal(0.0, 20.0, (500, 3)), np.reshape(edges * 3, (-1, 3))])
     periodic = np.array([True, False, True])
     reward = QuadraticReward(np.ones(3), np.ones(1), periodic)
-    old = pickle.loads(pickle.dumps(reward))
-    del old.__dict__["_periodic_index"]  # as pickled before the index existed
+    state = pickle.loads(pickle.dumps(reward)).__dict__
+    del state["_periodic_index"]  # as pickled before the index existed, loaded as pickle does
+    old = QuadraticReward.__new__(QuadraticReward)
+    old.__setstate__(state)
     X0, want = X.copy(), X.copy()
     want[:, periodic] = wrap_angle(X[:, periodic])
     for r in (reward, old):
