@@ -11,7 +11,9 @@ the last bit for about 5 % of arguments) stay the same NumPy/BLAS calls on both 
 kernels only perform the IEEE operations the NumPy code performs, in the same order, and
 numba does not contract ``a * b + c`` into a fused multiply-add without ``fastmath``. One
 LAPACK routine, ``dgelsy`` of the LLR fits, is called from compiled code, but it is SciPy's
-own (:func:`dgelsy`), the one the NumPy path calls through SciPy's wrapper. So
+own (:func:`dgelsy`), the one the NumPy path calls through SciPy's wrapper. One reduction
+is compiled: :func:`jacobian_dot`, the contraction ``einsum("bnd,n->bd")`` for d ≥ 2, where
+einsum itself sums each entry sequentially over n (tested over random shapes). So
 results are identical with and without numba (``tests/test_kernels.py`` checks every kernel
 against its NumPy reference bit for bit), and learning curves do not depend on whether the
 optional ``fast`` extra is installed.
@@ -46,7 +48,9 @@ __all__ = [
     "rbf_normalise",
     "rbf_phi",
     "rbf_outer",
+    "jacobian_dot",
     "lstd_step",
+    "wrap_periodic",
     "clipped_first_order",
     "clipped_noisy",
 ]
@@ -478,6 +482,20 @@ def rbf_outer(phi, jac, F, U, ubar, counts):
                 _advance(idx, counts, d)
 
 
+@_jit
+def jacobian_dot(jac, theta, out):
+    """``out[b, j] = Σ_i jac[b, i, j] θ_i``, each sum from 0.0 in feature order: what
+    ``np.einsum("bnd,n->bd", jac, θ)`` computes for d ≥ 2, whose inner loop runs over j
+    with θ_i broadcast (:func:`lrsel.critics.base.jacobian_dot`)."""
+    B, n, d = jac.shape
+    for b in range(B):
+        for j in range(d):
+            acc = 0.0
+            for i in range(n):
+                acc += jac[b, i, j] * theta[i]
+            out[b, j] = acc
+
+
 # -- LSTD (lrsel.critics.lstd) --------------------------------------------------------------
 @_jit
 def lstd_record(E_row, U_row, b, e, u, r):
@@ -532,6 +550,17 @@ def _clip_entry(x, low, high):
     propagates, and of two equal operands (±0) the second is returned."""
     y = x if (x > low or x != x) else low
     return y if (y < high or y != y) else high
+
+
+@_jit
+def wrap_periodic(X, periodic):
+    """``X[b, j] ← (X[b, j] + π) % 2π − π`` in place where ``periodic[j]``: the operations
+    of :meth:`lrsel.rewards.QuadraticReward.wrap` (``+=``, ``np.remainder``, ``-=``) on
+    each periodic column of a batch ``(B, n)``."""
+    for j in range(X.shape[1]):
+        if periodic[j]:
+            for b in range(X.shape[0]):
+                X[b, j] = (X[b, j] + _PI) % _TAU - _PI
 
 
 @_jit

@@ -6,6 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from lrsel import kernels
 from lrsel.spec import TaskSpec, Termination
 
 
@@ -66,11 +67,15 @@ class QuadraticReward:
     def wrap(self, s: np.ndarray) -> np.ndarray:
         """``s`` with its periodic components wrapped to [−π, π) (a new array; ``s`` itself
         when nothing is periodic). The operations of :func:`wrap_angle`, in place on each
-        periodic column of the copy: a boolean-mask gather and scatter cost more."""
+        periodic column of the copy (one compiled loop with the kernels): a boolean-mask
+        gather and scatter cost more."""
         index = self._periodic_index
         if not index:
             return s
-        s = np.array(s, dtype=float)
+        s = np.array(s, dtype=float, order="C")
+        if kernels.ENABLED and s.shape[-1] == self.periodic.shape[0]:
+            kernels.wrap_periodic(s.reshape(-1, s.shape[-1]), self.periodic)
+            return s
         for j in index:
             col = s[..., j]  # a view, 0-d for one state
             col += _PI

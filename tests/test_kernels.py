@@ -251,6 +251,46 @@ def test_rbf_phi_and_jacobian_match_reference(monkeypatch, loops, name, batch):
     np.testing.assert_allclose(ref[0].sum(axis=1), 1.0, rtol=1e-12)  # partition of unity
 
 
+def test_jacobian_dot_sums_in_einsums_order(loops):
+    """θᵀ ∂φ/∂s of a batch: the kernel against ``np.einsum("bnd,n->bd")`` bit for bit for
+    d ≥ 2, over random shapes and magnitudes (cancellation included), zeros and a
+    non-contiguous Jacobian; d = 1 keeps einsum (which sums in another order there)."""
+    from lrsel.critics.base import jacobian_dot
+
+    for trial in range(600):
+        B, n, d = int(RNG.integers(1, 8)), int(RNG.integers(1, 2500)), int(RNG.integers(1, 6))
+        jac = RNG.standard_normal((B, n, d)) * np.exp(RNG.uniform(-20.0, 20.0, (B, n, d)))
+        theta = RNG.standard_normal(n) * np.exp(RNG.uniform(-20.0, 20.0, n))
+        if trial % 5 == 0:
+            theta[RNG.random(n) < 0.3] = 0.0
+            jac[:, RNG.random(n) < 0.3] = -0.0
+        if trial % 7 == 0:
+            jac = np.ascontiguousarray(np.swapaxes(jac, 0, 1)).swapaxes(0, 1)  # strided
+        want = np.einsum("bnd,n->bd", jac, theta)
+        got = jacobian_dot(jac, theta)
+        assert got.shape == (B, d)
+        assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))
+
+
+@pytest.mark.parametrize("name", ["pendulum 20x20", "arm 5x3x5x3 (ragged)", "1-D"])
+def test_critic_batch_queries_match_the_checked_ones(monkeypatch, loops, name):
+    """``batch_values``/``batch_gradients`` (unchecked) give ``value``/``gradient``'s numbers,
+    and the batched gradient with the kernels gives the NumPy path's (einsum) numbers."""
+    f = GRIDS[name]
+    critic = LstdCritic(f)
+    critic.system.theta = RNG.standard_normal(f.n_features)  # any θ: queries only read it
+    S = f.grid.low + (f.grid.high - f.grid.low) * RNG.uniform(-0.2, 1.2, size=(9, f.dim))
+
+    def run(_):
+        checked = critic.value(S), critic.gradient(S)
+        return (critic.batch_values(S), critic.batch_gradients(S), *checked)
+
+    got, ref = both_paths(monkeypatch, lambda: None, run)
+    assert_identical(got, ref)
+    assert_identical(got[:2], got[2:])
+    assert np.abs(critic.theta).max() > 0
+
+
 # -- LSTD -----------------------------------------------------------------------------------
 @pytest.mark.parametrize("mode", ["batched", "per_step"])
 def test_lstd_statistics_match_reference(monkeypatch, loops, mode):
@@ -293,11 +333,14 @@ def test_learning_curves_identical_with_and_without_kernels(monkeypatch, task, a
 
 # the agent whose first trial runs a kernel, where it is not vgbp-lstd; td_step and
 # lstd_record are called by the blocks but are not in __all__
+NEXT_STATE = ("vgbp-lstd", {"action_form": "next_state"})
 KERNEL_USERS = {
-    "llr_design": "vgbp-llr",
-    "td_step": "vgbp-td",
-    "lstd_record": "vac-lstd",
-    "move_rows": "mlac",
+    "llr_design": ("vgbp-llr", None),
+    "td_step": ("vgbp-td", None),
+    "lstd_record": ("vac-lstd", None),
+    "move_rows": ("mlac", None),
+    "jacobian_dot": NEXT_STATE,
+    "wrap_periodic": NEXT_STATE,
 }
 
 
@@ -305,4 +348,4 @@ KERNEL_USERS = {
 def test_every_kernel_is_used_by_its_block(kernel_used_by, name):
     # (llr_design serves the LLR critic's merge test)
     assert name in kernels.NAMES
-    kernel_used_by(kernels, name, KERNEL_USERS.get(name, "vgbp-lstd"))
+    kernel_used_by(kernels, name, *KERNEL_USERS.get(name, ("vgbp-lstd", None)))

@@ -79,6 +79,97 @@ def test_one_action_newton_step_is_numpys_1x1_solve_bit_for_bit():
     assert not np.array_equal(solved, g * (1.0 / H))  # the test can tell the two apart
 
 
+def plain_next_state_action(s, beta_s, beta_a, beta_b, critic, reward, gamma, low, high, start):
+    """The search of ``next_state_action`` written out plainly: the critic's checked
+    queries, every Newton candidate evaluated; returns (action, objective evaluations)."""
+    base = beta_s @ s + beta_b
+    evaluations = 0
+
+    def objective(A):
+        nonlocal evaluations
+        evaluations += 1
+        X = base + A @ beta_a.T
+        Xw = reward.wrap(X)
+        return -(Xw * Xw) @ reward.Q - (A * A) @ reward.P + gamma * np.asarray(critic.value(X))
+
+    def gradient(A):
+        X = base + A @ beta_a.T
+        dv = critic.gradient(X)
+        return (-2.0 * reward.Q * reward.wrap(X) + gamma * dv) @ beta_a - 2.0 * reward.P * A
+
+    axes = [np.linspace(lo, hi, 5) for lo, hi in zip(low, high, strict=True)]
+    cands = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(low))
+    cands = np.vstack([np.clip(start, low, high), cands])
+    h = 1e-6 * (high - low)
+    probe = np.vstack([np.zeros(len(low)), np.diag(h)])
+    q = objective(cands)
+    a, f = cands[int(np.argmax(q))].copy(), q[int(np.argmax(q))]
+    for _ in range(4):
+        dq = gradient(a + probe)
+        H = (dq[1:] - dq[0]) / h[:, None]
+        H = 0.5 * (H + H.T)
+        concave = np.all(np.linalg.eigvalsh(H) < 0)
+        step = -np.linalg.solve(H, dq[0]) if concave else dq[0] * 0.0
+        a_new = np.clip(a + step, low, high)
+        f_new = objective(a_new[None])[0]
+        if not f_new > f:
+            break
+        a, f = a_new, f_new
+    return a, evaluations
+
+
+@pytest.mark.parametrize("task", ["pendulum-swingup", "arm-regulator"])
+def test_next_state_search_equals_the_plain_search_with_fewer_evaluations(task):
+    """On RBF-LSTD critics with random weights and random local models, the search returns
+    the plain search's action bit for bit, and skips the evaluations of steps that leave
+    the action where it is (at the box's edge, or without a concave model)."""
+    from lrsel.agents.groups import make_rbf
+    from lrsel.critics import LstdCritic
+
+    spec = load_spec(task)
+    rng = np.random.default_rng(11)
+    n, m = spec.state_dim, spec.action_dim
+    features = make_rbf(agent_class("vgbp-lstd").resolve_params(spec))
+    critic = LstdCritic(features)
+    reward = QuadraticReward.from_spec(spec)
+    low, high = spec.action_low, spec.action_high
+    fewer = 0
+    for trial in range(150):
+        critic.system.theta = rng.standard_normal(critic.n_features) * 10.0 ** (trial % 4)
+        s = features.grid.low + (features.grid.high - features.grid.low) * rng.random(n)
+        beta_s = np.eye(n) + 0.05 * rng.standard_normal((n, n))
+        beta_a = rng.standard_normal((n, m)) * 10.0 ** rng.uniform(-3, 0)
+        beta_b = 0.01 * rng.standard_normal(n)
+        start = rng.uniform(2 * low, 2 * high)
+        args = (s, beta_s, beta_a, beta_b, critic, reward, 0.97, low, high)
+        counted = []
+        values = critic.batch_values
+        critic.batch_values = lambda X: counted.append(1) or values(X)  # noqa: B023
+        got = next_state_action(*args, start=start)
+        del critic.batch_values
+        want, evaluations = plain_next_state_action(*args, start=start)
+        assert np.array_equal(got, want), (trial, got, want)
+        assert len(counted) <= evaluations
+        fewer += len(counted) < evaluations
+    assert fewer > 10, fewer  # the skipped evaluations were exercised
+
+
+def test_next_state_search_still_refuses_a_non_finite_model():
+    """A NaN in the local model goes to the critic's checked queries, which name it."""
+    from lrsel.agents.groups import make_rbf
+    from lrsel.critics import LstdCritic
+
+    spec = load_spec("pendulum-swingup")
+    critic = LstdCritic(make_rbf(agent_class("vgbp-lstd").resolve_params(spec)))
+    reward = QuadraticReward.from_spec(spec)
+    beta_a = np.array([[0.0], [np.nan]])
+    with pytest.raises(ValueError, match="non-finite"):
+        next_state_action(
+            np.zeros(2), np.eye(2), beta_a, np.zeros(2), critic, reward, 0.97,
+            spec.action_low, spec.action_high, start=np.zeros(1),
+        )  # fmt: skip
+
+
 def test_first_order_form_approaches_lqr_as_the_period_shrinks():
     """Doya (2000): with rewards and discount scaled to the period, the one-step linearised
     action converges to the optimal one as dt → 0; the gain error falls ~linearly in dt."""

@@ -17,6 +17,8 @@ s' = β_s s + β_a a + β_b (eq. 6-29):
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from lrsel import kernels
@@ -64,32 +66,40 @@ def next_state_action(
 ) -> np.ndarray:
     """argmax over a ∈ [low, high] of R(ŝ', a) + γ V(ŝ'), ŝ' = β_s s + β_a a + β_b.
 
-    ``critic`` provides ``value`` and ``gradient`` for a batch of states. The objective is
-    evaluated at once on a grid of ``grid_points`` per action dimension plus ``start`` (V
-    need not be concave, so a local method alone can stop on the wrong side); then up to
-    ``newton_steps`` clipped Newton steps with a finite-difference Hessian (exact for a
-    quadratic objective) refine the best candidate, each kept only if it improves. The
+    ``critic`` provides ``value`` and ``gradient`` for a batch of states (and may provide
+    ``batch_values`` and ``batch_gradients``, the same without argument checks, as
+    :class:`lrsel.critics.Critic` does; they are used when s and the fit are finite, which
+    makes every ŝ' finite). The objective is evaluated at once on a grid of
+    ``grid_points`` per action dimension plus ``start`` (V need not be concave, so a local
+    method alone can stop on the wrong side); then up to ``newton_steps`` clipped Newton
+    steps with a finite-difference Hessian (exact for a quadratic objective) refine the
+    best candidate, each kept only if it improves. A step that leaves the action where it
+    is (the box's edge, or no concave model) ends the search without a new evaluation. The
     termination penalty of the reward is not part of the objective (a jump, not a slope).
     """
     base = beta_s @ s + beta_b
     Q, P = reward.Q, reward.P
     m = len(low)
+    value, grad = _queries(critic, base, beta_a, start)
+    wrap, beta_aT = reward.wrap, beta_a.T
+    minus_2Q, plus_2P = -2.0 * Q, 2.0 * P
 
+    # -(x²)ᵀQ - (a²)ᵀP + γV = γV - (x²ᵀQ + a²ᵀP) and (-2Q) x = -2.0 * Q * x: the same IEEE
+    # operations (negation is exact), with fewer array temporaries
     def objective(A: np.ndarray) -> np.ndarray:
-        X = base + A @ beta_a.T
-        Xw = reward.wrap(X)
-        return -(Xw * Xw) @ Q - (A * A) @ P + gamma * np.asarray(critic.value(X))
+        X = base + A @ beta_aT
+        Xw = wrap(X)
+        return gamma * value(X) - ((Xw * Xw).dot(Q) + (A * A).dot(P))
 
     def gradient(A: np.ndarray) -> np.ndarray:
-        X = base + A @ beta_a.T
-        dv = critic.gradient(X)
-        return (-2.0 * Q * reward.wrap(X) + gamma * dv) @ beta_a - 2.0 * P * A
+        X = base + A @ beta_aT
+        return (minus_2Q * wrap(X) + gamma * grad(X)).dot(beta_a) - plus_2P * A
 
     cands, h, probe = _search_grid(low, high, grid_points)
     if start is not None:
         cands = np.vstack([np.clip(start, low, high), cands])
     q = objective(cands)
-    best = int(np.argmax(q))
+    best = int(q.argmax())
     a, f = cands[best].copy(), q[best]
     for _ in range(newton_steps):
         dq = gradient(a + probe)
@@ -107,11 +117,30 @@ def next_state_action(
             except np.linalg.LinAlgError:
                 break
         a_new = np.clip(a + step, low, high)
+        if not (a_new != a).any():
+            # the same point: its objective equals f up to the rounding of a batch row
+            # against a single one, so a kept step would change nothing but f, and the next
+            # one would stop here; NaN steps fail the comparison below as before
+            break
         f_new = objective(a_new[None])[0]
         if not f_new > f:
             break
         a, f = a_new, f_new
     return a
+
+
+def _queries(critic, base: np.ndarray, beta_a: np.ndarray, start: np.ndarray | None):
+    """(V, ∂V/∂s) of a batch for :func:`next_state_action`: the critic's unchecked
+    ``batch_values``/``batch_gradients`` when it has them and ``base``, ``beta_a`` and
+    ``start`` are finite, else its checked ``value``/``gradient`` (which raise on a
+    non-finite ŝ')."""
+    fast = getattr(critic, "batch_values", None), getattr(critic, "batch_gradients", None)
+    total = sum(base.tolist()) + sum(beta_a.ravel().tolist())
+    if start is not None:
+        total += sum(np.ravel(start).tolist())
+    if None not in fast and math.isfinite(total):
+        return fast
+    return (lambda X: np.asarray(critic.value(X))), critic.gradient
 
 
 _GRIDS: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}

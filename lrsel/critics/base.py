@@ -30,6 +30,7 @@ from typing import Literal
 
 import numpy as np
 
+from lrsel import kernels
 from lrsel.checks import as_scalar, as_states, as_unit, as_vector
 from lrsel.features.base import Features, SeparableGrid, grid_states
 
@@ -65,6 +66,17 @@ class Critic(ABC):
         """Both V(s) and ∂V/∂s (critics override this to share work)."""
         return self.value(s), self.gradient(s)
 
+    def batch_values(self, S: np.ndarray) -> np.ndarray:
+        """V at a batch ``(B, d)`` of finite float64 states the caller has validated,
+        ``(B,)``: the same numbers as ``value(S)``; critics override it to skip the checks
+        on per-step paths (VGBP's next-state action search)."""
+        return np.asarray(self.value(S))
+
+    def batch_gradients(self, S: np.ndarray) -> np.ndarray:
+        """∂V/∂s at a validated batch ``(B, d)``, ``(B, d)``: as ``gradient(S)`` (see
+        :meth:`batch_values`)."""
+        return self.gradient(S)
+
     @abstractmethod
     def observe(self, s: np.ndarray, r: float, s_next: np.ndarray, terminal: bool = False) -> float:
         """Learn from the transition (s, r, s'); returns δ before the update."""
@@ -84,6 +96,18 @@ class Critic(ABC):
     @abstractmethod
     def reset(self) -> None:
         """Return to the initial, untrained state."""
+
+
+def jacobian_dot(jac: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """θᵀ ∂φ/∂s per state: ``(B, n, d)``, ``(n,)`` → ``(B, d)`` (eq 6-31 for a batch), as
+    ``einsum("bnd,n->bd")``. With the kernels and d ≥ 2 a compiled loop sums in einsum's
+    order for that case (each sum sequential over the features, tests/test_kernels.py), about
+    8 µs less for two states of a 400-RBF grid; for d = 1 einsum sums in another order."""
+    if kernels.ENABLED and jac.shape[2] > 1:
+        out = np.empty((jac.shape[0], jac.shape[2]))
+        kernels.jacobian_dot(jac, theta, out)
+        return out
+    return np.einsum("bnd,n->bd", jac, theta)
 
 
 class LinearValue:
@@ -162,15 +186,15 @@ class LinearValue:
         S, batched = as_states(s, self.dim, "s")
         if not batched and self._cached(S[0]):
             return float(self._memo_phi.dot(self.theta))
-        v = self.features._phi(S) @ self.theta
+        v = self.batch_values(S)
         return v if batched else float(v[0])
 
     def gradient(self, s: np.ndarray) -> np.ndarray:
         if self._memo_jac is not None and self._cached(s):  # e.g. VGBP acting in s'
             return self._memo_jac.T.dot(self.theta)
         S, batched = as_states(s, self.dim, "s")
-        if batched:  # value_and_gradient's einsum, without its values
-            return np.einsum("bnd,n->bd", self.features._phi_jac(S)[1], self.theta)
+        if batched:  # value_and_gradient's contraction, without its values
+            return self.batch_gradients(S)
         if self._memo_jac is not None and self._cached(S[0]):
             return self._memo_jac.T.dot(self.theta)
         return self.features._phi_jac(S)[1][0].T.dot(self.theta)
@@ -180,8 +204,17 @@ class LinearValue:
         phi, jac = self.features._phi_jac(S)
         th = self.theta
         v = phi @ th
-        g = np.einsum("bnd,n->bd", jac, th)
+        g = jacobian_dot(jac, th)
         return (v, g) if batched else (float(v[0]), g[0])
+
+    def batch_values(self, S: np.ndarray) -> np.ndarray:
+        """V at a validated batch ``(B, d)``: ``value(S)``'s numbers without its checks
+        (:meth:`Critic.batch_values`)."""
+        return self.features._phi(S).dot(self.theta)
+
+    def batch_gradients(self, S: np.ndarray) -> np.ndarray:
+        """∂V/∂s at a validated batch ``(B, d)``: ``gradient(S)`` without its checks."""
+        return jacobian_dot(self.features._phi_jac(S)[1], self.theta)
 
     def value_on_grid(self, axes) -> np.ndarray:
         """V on the tensor grid spanned by ``axes`` (one coordinate array or value per state
