@@ -104,6 +104,34 @@ def test_block_split_replay_returns_the_loops_actions():
     assert 0 < alone and 0 < inside < whole
 
 
+@pytest.mark.parametrize(
+    ("args", "names"),
+    [
+        (["--cases", "pendulum-swingup:sac"], ["sac", "action_form"]),
+        (["--cases", "pendulum-swingup"], ["pendulum-swingup", "TASK:AGENT"]),
+        (["--cases", "bogus:vgbp-td"], ["bogus", "arm-regulator"]),
+        (["--calls", "0"], ["--calls"]),
+    ],
+)
+def test_bench_next_state_refuses_bad_input_before_running(args: list[str], names: list[str]):
+    proc = _run("bench_next_state.py", *args)
+    assert proc.returncode == 2
+    assert proc.stdout == ""
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert all(n in proc.stderr for n in names), proc.stderr
+
+
+def test_bench_next_state_times_the_recorded_searches():
+    """Each search evaluates the objective on its candidate batch and the gradient at least
+    once, so both counts per search are at least 1."""
+    proc = _run("bench_next_state.py", "--cases", "pendulum-swingup:vgbp-td", "--trials", "2",
+                "--calls", "30", "--rounds", "1")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    task, agent, searches, us, values, gradients = proc.stdout.splitlines()[1].split()
+    assert (task, agent, int(searches)) == ("pendulum-swingup", "vgbp-td", 30)
+    assert float(us) > 0 and float(values) >= 1 and float(gradients) >= 1
+
+
 def test_curves_compare_says_when_the_recordings_used_other_cpu_kernels(tmp_path: Path):
     """Recordings made with other NumPy SIMD loops round differently; compare says so before
     the cases, and two recordings of one tree on one machine are identical (exit 0)."""
