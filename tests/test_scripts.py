@@ -29,62 +29,34 @@ def _run(script: str, *args: str) -> subprocess.CompletedProcess:
     )
 
 
-@pytest.mark.parametrize(
-    ("args", "names"),
-    [
-        (["--sections", "agents,fast"], ["fast", "lstd2401"]),
-        (["--agents", "sac,bogus"], ["bogus", "vgbp-lstd"]),
-        (["--agents", "sac:critic"], ["sac:critic", "key=value"]),
-        (["--agents", "sac:critic=nope"], ["nope", "lstd"]),
-        (["--trials", "1"], ["--trials"]),
-    ],
-)
-def test_bench_agents_refuses_bad_input_before_running(args: list[str], names: list[str]):
-    proc = _run("bench_agents.py", *args)
-    assert proc.returncode == 2
-    assert proc.stdout == ""  # nothing measured: the warm-up line would come first
-    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-    assert all(n in proc.stderr for n in names), proc.stderr
+# (script, arguments, names the one-line message must contain); nothing is measured first,
+# so standard output stays empty (the scripts print a header or a warm-up line first)
+BAD_INPUT = [
+    ("bench_agents.py", ["--sections", "agents,fast"], ["fast", "lstd2401"]),
+    ("bench_agents.py", ["--agents", "sac,bogus"], ["bogus", "vgbp-lstd"]),
+    ("bench_agents.py", ["--agents", "sac:critic"], ["sac:critic", "key=value"]),
+    ("bench_agents.py", ["--agents", "sac:critic=nope"], ["nope", "lstd"]),
+    ("bench_agents.py", ["--trials", "1"], ["--trials"]),
+    ("bench_floors.py", ["--agents", "mlac,bogus"], ["bogus", "vgbp-llr"]),
+    ("bench_floors.py", ["--trials", "0"], ["--trials"]),
+    ("bench_llr_canonical.py", ["--agents", "vgbp-td,sac"], ["sac", "vgbp-llr"]),
+    ("bench_llr_canonical.py", ["--rounds", "0"], ["--rounds"]),
+    ("bench_llr_canonical.py", ["--curve-trials", "0"], ["--curve-trials"]),
+    ("block_split.py", ["pendulum-swingup", "vgbp-td", "--rounds", "0"], ["--rounds"]),
+    ("block_split.py", ["pendulum-swingup", "vgbp-td", "alpha"], ["key=value", "alpha"]),
+    ("block_split.py", ["pendulum-swingup", "bogus"], ["bogus", "vgbp-llr"]),
+    ("bench_next_state.py", ["--cases", "pendulum-swingup:sac"], ["sac", "action_form"]),
+    ("bench_next_state.py", ["--cases", "pendulum-swingup"], ["pendulum-swingup", "TASK:AGENT"]),
+    ("bench_next_state.py", ["--cases", "bogus:vgbp-td"], ["bogus", "arm-regulator"]),
+    ("bench_next_state.py", ["--calls", "0"], ["--calls"]),
+]
 
 
-@pytest.mark.parametrize(
-    ("args", "names"),
-    [(["--agents", "mlac,bogus"], ["bogus", "vgbp-llr"]), (["--trials", "0"], ["--trials"])],
-)
-def test_bench_floors_refuses_bad_input_before_running(args: list[str], names: list[str]):
-    proc = _run("bench_floors.py", *args)
-    assert proc.returncode == 2
-    assert proc.stdout == ""  # the table's header would come first
-    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-    assert all(n in proc.stderr for n in names), proc.stderr
-
-
-@pytest.mark.parametrize(
-    ("args", "names"),
-    [
-        (["--agents", "vgbp-td,sac"], ["sac", "vgbp-llr"]),
-        (["--rounds", "0"], ["--rounds"]),
-        (["--curve-trials", "0"], ["--curve-trials"]),
-    ],
-)
-def test_bench_llr_canonical_refuses_bad_input_before_running(args: list[str], names: list[str]):
-    proc = _run("bench_llr_canonical.py", *args)
-    assert proc.returncode == 2
-    assert proc.stdout == ""  # the agreement line would come first
-    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-    assert all(n in proc.stderr for n in names), proc.stderr
-
-
-@pytest.mark.parametrize(
-    ("args", "names"),
-    [
-        (["pendulum-swingup", "vgbp-td", "--rounds", "0"], ["--rounds"]),
-        (["pendulum-swingup", "vgbp-td", "alpha"], ["key=value", "alpha"]),
-        (["pendulum-swingup", "bogus"], ["bogus", "vgbp-llr"]),
-    ],
-)
-def test_block_split_refuses_bad_input_before_running(args: list[str], names: list[str]):
-    proc = _run("block_split.py", *args)
+@pytest.mark.parametrize(("script", "args", "names"), BAD_INPUT)
+def test_script_refuses_bad_input_in_one_line_before_running(
+    script: str, args: list[str], names: list[str]
+):
+    proc = _run(script, *args)
     assert proc.returncode == 2
     assert proc.stdout == ""
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
@@ -102,23 +74,6 @@ def test_block_split_replay_returns_the_loops_actions():
                       proc.stdout, re.S)  # fmt: skip
     whole, inside, alone = map(float, found.groups())
     assert 0 < alone and 0 < inside < whole
-
-
-@pytest.mark.parametrize(
-    ("args", "names"),
-    [
-        (["--cases", "pendulum-swingup:sac"], ["sac", "action_form"]),
-        (["--cases", "pendulum-swingup"], ["pendulum-swingup", "TASK:AGENT"]),
-        (["--cases", "bogus:vgbp-td"], ["bogus", "arm-regulator"]),
-        (["--calls", "0"], ["--calls"]),
-    ],
-)
-def test_bench_next_state_refuses_bad_input_before_running(args: list[str], names: list[str]):
-    proc = _run("bench_next_state.py", *args)
-    assert proc.returncode == 2
-    assert proc.stdout == ""
-    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-    assert all(n in proc.stderr for n in names), proc.stderr
 
 
 def test_bench_next_state_times_the_recorded_searches():
