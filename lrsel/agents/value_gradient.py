@@ -89,11 +89,11 @@ def next_state_action(
     def objective(A: np.ndarray) -> np.ndarray:
         X = base + A @ beta_aT
         Xw = wrap(X)
-        return gamma * value(X) - ((Xw * Xw).dot(Q) + (A * A).dot(P))
+        return gamma * value(X) - ((Xw * Xw) @ Q + (A * A) @ P)
 
     def gradient(A: np.ndarray) -> np.ndarray:
         X = base + A @ beta_aT
-        return (minus_2Q * wrap(X) + gamma * grad(X)).dot(beta_a) - plus_2P * A
+        return (minus_2Q * wrap(X) + gamma * grad(X)) @ beta_a - plus_2P * A
 
     cands, h, probe = _search_grid(low, high, grid_points)
     if start is not None:

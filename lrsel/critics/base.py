@@ -210,7 +210,7 @@ class LinearValue:
     def batch_values(self, S: np.ndarray) -> np.ndarray:
         """V at a validated batch ``(B, d)``: ``value(S)``'s numbers without its checks
         (:meth:`Critic.batch_values`)."""
-        return self.features._phi(S).dot(self.theta)
+        return self.features._phi(S) @ self.theta
 
     def batch_gradients(self, S: np.ndarray) -> np.ndarray:
         """∂V/∂s at a validated batch ``(B, d)``: ``gradient(S)`` without its checks."""
