@@ -101,8 +101,8 @@ class Critic(ABC):
 def jacobian_dot(jac: np.ndarray, theta: np.ndarray) -> np.ndarray:
     """θᵀ ∂φ/∂s per state: ``(B, n, d)``, ``(n,)`` → ``(B, d)`` (eq 6-31 for a batch), as
     ``einsum("bnd,n->bd")``. With the kernels and d ≥ 2 a compiled loop sums in einsum's
-    order for that case (each sum sequential over the features, tests/test_kernels.py), about
-    8 µs less for two states of a 400-RBF grid; for d = 1 einsum sums in another order."""
+    order for that case (each sum sequential over the features, tests/test_kernels.py): 1 µs
+    instead of 8 for two states of a 400-RBF grid. For d = 1 einsum sums in another order."""
     if kernels.ENABLED and jac.shape[2] > 1:
         out = np.empty((jac.shape[0], jac.shape[2]))
         kernels.jacobian_dot(jac, theta, out)
