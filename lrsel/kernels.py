@@ -262,6 +262,14 @@ def llr_lstsq(
 
 
 @_jit
+def _wrap_angle(z):
+    """``(z + π) % 2π − π``: an angle in rad wrapped to [−π, π) by the operations of
+    :func:`lrsel.rewards.wrap_angle` (numba's float ``%`` is NumPy's and Python's floor
+    remainder)."""
+    return (z + _PI) % _TAU - _PI
+
+
+@_jit
 def transition_sample(x, y, s, a, s_next, wrapped):
     """The process model's sample of ``s → s'`` under ``a``: ``x = [s; a]`` and
     ``y = s' - s`` with the ``wrapped`` components taken to [-π, π) as ``(d + π) % 2π - π``
@@ -271,7 +279,7 @@ def transition_sample(x, y, s, a, s_next, wrapped):
         x[j] = s[j]
         d = s_next[j] - s[j]
         if wrapped[j]:
-            d = (d + _PI) % _TAU - _PI
+            d = _wrap_angle(d)
         y[j] = d
     for j in range(a.shape[0]):
         x[n + j] = a[j]
@@ -560,7 +568,7 @@ def wrap_periodic(X, periodic):
     for j in range(X.shape[1]):
         if periodic[j]:
             for b in range(X.shape[0]):
-                X[b, j] = (X[b, j] + _PI) % _TAU - _PI
+                X[b, j] = _wrap_angle(X[b, j])
 
 
 @_jit
