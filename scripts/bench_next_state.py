@@ -21,6 +21,7 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import contextlib  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 
@@ -69,9 +70,11 @@ def capture(task: str, agent: str, params: dict, trials: int, calls: int):
     return recorded, context["args"]
 
 
-def count_queries(critic) -> dict[str, int]:
-    """Count the critic's batch queries from now on (the unchecked ones where it has them,
-    which the search then uses; the checked ones on trees from before they existed)."""
+@contextlib.contextmanager
+def counted_queries(critic):
+    """Count the critic's batch queries inside the block (the unchecked ones where it has
+    them, which the search then uses; the checked ones on trees from before they existed);
+    yields the counts, and puts the critic's own methods back on leaving."""
     names = ("batch_values", "batch_gradients")
     if not all(hasattr(critic, n) for n in names):
         names = ("value", "gradient")
@@ -84,23 +87,28 @@ def count_queries(critic) -> dict[str, int]:
             return _method(X)
 
         setattr(critic, name, counted)
-    return counts
+    try:
+        yield counts
+    finally:
+        for name in names:
+            delattr(critic, name)
 
 
 def measure(recorded, args, rounds: int) -> tuple[float, float, float]:
     """(best CPU µs per search, V batches per search, ∂V/∂s batches per search)."""
     search = vgbp.next_state_action
+
+    def run_all() -> None:
+        for s, beta_s, beta_a, beta_b, start in recorded:
+            search(s, beta_s, beta_a, beta_b, *args, start=start)
+
     best = float("inf")
     for _ in range(rounds):
         t0 = time.process_time()
-        for s, beta_s, beta_a, beta_b, start in recorded:
-            search(s, beta_s, beta_a, beta_b, *args, start=start)
+        run_all()
         best = min(best, (time.process_time() - t0) / len(recorded))
-    counts = count_queries(args[0])
-    for s, beta_s, beta_a, beta_b, start in recorded:
-        search(s, beta_s, beta_a, beta_b, *args, start=start)
-    for name in counts:  # the critic's own methods back
-        delattr(args[0], name)
+    with counted_queries(args[0]) as counts:
+        run_all()
     values, gradients = counts.values()
     return best * 1e6, values / len(recorded), gradients / len(recorded)
 
