@@ -275,7 +275,8 @@ def test_jacobian_dot_sums_in_einsums_order(loops):
 @pytest.mark.parametrize("name", ["pendulum 20x20", "arm 5x3x5x3 (ragged)", "1-D"])
 def test_critic_batch_queries_match_the_checked_ones(monkeypatch, loops, name):
     """``batch_values``/``batch_gradients`` (unchecked) give ``value``/``gradient``'s numbers,
-    and the batched gradient with the kernels gives the NumPy path's (einsum) numbers."""
+    the batched gradient with the kernels gives the NumPy path's (einsum) numbers, and both
+    agree with θᵀφ(s) and θᵀ∂φ/∂s of each state alone (the features' one-state path)."""
     f = GRIDS[name]
     critic = LstdCritic(f)
     critic.system.theta = RNG.standard_normal(f.n_features)  # any θ: queries only read it
@@ -288,7 +289,11 @@ def test_critic_batch_queries_match_the_checked_ones(monkeypatch, loops, name):
     got, ref = both_paths(monkeypatch, lambda: None, run)
     assert_identical(got, ref)
     assert_identical(got[:2], got[2:])
-    assert np.abs(critic.theta).max() > 0
+    th = critic.theta
+    assert np.abs(th).max() > 0
+    single = [f.phi_and_jacobian(s) for s in S]
+    np.testing.assert_allclose(got[0], [phi @ th for phi, _ in single], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(got[1], [jac.T @ th for _, jac in single], rtol=1e-12, atol=1e-12)
 
 
 # -- LSTD -----------------------------------------------------------------------------------
